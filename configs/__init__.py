@@ -1,0 +1,1 @@
+"""Shipped configs (training and missions), importable as package data ``uavnav.configs``."""

@@ -1,0 +1,1 @@
+"""Package data of the vehicle side: JSBSim aircraft and engine files, default vehicle configs."""

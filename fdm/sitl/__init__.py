@@ -1,0 +1,1 @@
+"""MAVLink SITL endpoints, one per simulated vehicle."""

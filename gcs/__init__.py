@@ -1,0 +1,1 @@
+"""Ground side: MAVLink links, autopilot conventions, EKF, missions, the orchestrator."""

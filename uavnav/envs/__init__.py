@@ -1,0 +1,1 @@
+"""Multi-agent environments: the 2D particle world and the 3D JSBSim fleet world."""

@@ -1,0 +1,1 @@
+"""Multi-agent learning: MADDPG, PER-MADDPG, the safety layer and Safe-MADDPG."""

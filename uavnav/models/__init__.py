@@ -1,0 +1,1 @@
+"""Trained models shipped as package data (``*.pt`` checkpoints)."""
