@@ -1,0 +1,386 @@
+"""One MAVLink link to one vehicle, on pymavlink: receive thread, 1 Hz GCS heartbeat, commands.
+
+pymavlink is the codec and the transport; the threads, the ACK waits and the bookkeeping are ours.
+Every command registers its ACK wait *before* it is sent (so a fast ACK is never missed), is retried
+with an incremented ``confirmation`` and fails with a :class:`CommandError` that names the vehicle.
+Anything that arrives from the network is parsed defensively: a malformed frame, a message from
+another system or an exception in a subscriber is counted, never fatal.
+"""
+
+import collections
+import contextlib
+import dataclasses
+import os
+import threading
+import time
+from collections.abc import Callable, Iterable
+from pathlib import Path
+from typing import Any
+
+from gcs.clock import MissionClock
+from gcs.tlog import TlogWriter
+
+os.environ.setdefault("MAVLINK20", "1")  # signing and extension fields need MAVLink 2
+
+from pymavlink import mavutil
+
+mavlink = mavutil.mavlink
+
+GCS_SYSTEM_ID = 255
+GCS_COMPONENT_ID = mavlink.MAV_COMP_ID_MISSIONPLANNER
+AUTOPILOT_COMPONENT_ID = mavlink.MAV_COMP_ID_AUTOPILOT1
+
+Message = Any  # a pymavlink MAVLink_message; pymavlink has no useful static types
+Subscriber = Callable[[Message], None]
+
+# REQUEST_DATA_STREAM groups (ArduPilot's legacy scheme) that carry each message we ask for.
+_LEGACY_STREAM_OF = {
+    "HIGHRES_IMU": mavlink.MAV_DATA_STREAM_RAW_SENSORS,
+    "SCALED_IMU": mavlink.MAV_DATA_STREAM_RAW_SENSORS,
+    "RAW_IMU": mavlink.MAV_DATA_STREAM_RAW_SENSORS,
+    "GPS_RAW_INT": mavlink.MAV_DATA_STREAM_RAW_SENSORS,
+    "SCALED_PRESSURE": mavlink.MAV_DATA_STREAM_RAW_SENSORS,
+    "SYS_STATUS": mavlink.MAV_DATA_STREAM_EXTENDED_STATUS,
+    "EXTENDED_SYS_STATE": mavlink.MAV_DATA_STREAM_EXTENDED_STATUS,
+    "GLOBAL_POSITION_INT": mavlink.MAV_DATA_STREAM_POSITION,
+    "LOCAL_POSITION_NED": mavlink.MAV_DATA_STREAM_POSITION,
+    "ATTITUDE": mavlink.MAV_DATA_STREAM_EXTRA1,
+    "SIM_STATE": mavlink.MAV_DATA_STREAM_EXTRA1,
+    "ATTITUDE_TARGET": mavlink.MAV_DATA_STREAM_EXTRA1,
+}
+
+
+class CommandError(Exception):
+    """A command a vehicle refused, or never acknowledged after every retry."""
+
+    def __init__(self, vehicle: str, command: str, reason: str) -> None:
+        super().__init__(f"{vehicle}: {command} {reason}")
+        self.vehicle = vehicle
+        self.command = command
+        self.reason = reason
+
+
+class LinkError(Exception):
+    """A link that could not be opened or saw no heartbeat in time."""
+
+
+def command_name(command: int) -> str:
+    entry = mavlink.enums["MAV_CMD"].get(command)
+    return entry.name if entry is not None else f"MAV_CMD {command}"
+
+
+def result_name(result: int) -> str:
+    entry = mavlink.enums["MAV_RESULT"].get(result)
+    return entry.name if entry is not None else f"MAV_RESULT {result}"
+
+
+def read_signing_key(path: str | Path) -> bytes:
+    """A 32-byte MAVLink 2 signing key from a file: 64 hex digits, else the SHA-256 of its text."""
+    import hashlib
+
+    text = Path(path).read_text(encoding="utf-8").strip()
+    try:
+        key = bytes.fromhex(text)
+    except ValueError:
+        key = b""
+    return key if len(key) == 32 else hashlib.sha256(text.encode("utf-8")).digest()
+
+
+@dataclasses.dataclass
+class LinkCounters:
+    """What the link saw: frames from our vehicle, frames it lost (sequence gaps), bad bytes."""
+
+    received: int = 0
+    lost: int = 0
+    bad_frames: int = 0
+    foreign: int = 0
+    subscriber_errors: int = 0
+    sent: int = 0
+
+    @property
+    def quality(self) -> float:
+        """Fraction of the vehicle's frames that arrived, from MAVLink sequence numbers."""
+        total = self.received + self.lost
+        return self.received / total if total else 0.0
+
+
+class _AckWaiter:
+    def __init__(self) -> None:
+        self.event = threading.Event()
+        self.results: collections.deque[int] = collections.deque()
+
+
+class MavlinkLink:
+    """A link to the vehicle with system id ``system_id`` at pymavlink URL ``url``."""
+
+    def __init__(
+        self,
+        name: str,
+        url: str,
+        system_id: int,
+        clock: MissionClock,
+        *,
+        tlog_path: Path | None = None,
+        signing_key: bytes | None = None,
+        ack_timeout_s: float = 1.0,
+        retries: int = 4,
+    ) -> None:
+        self.name = name
+        self.url = url
+        self.system_id = system_id
+        self.clock = clock
+        self.ack_timeout_s = ack_timeout_s
+        self.retries = retries
+        self.counters = LinkCounters()
+        self._signing_key = signing_key
+        self._tlog = TlogWriter(tlog_path) if tlog_path is not None else None
+        self._conn: Any = None
+        self._send_lock = threading.Lock()
+        self._state_lock = threading.Lock()
+        self._subscribers: dict[str, list[Subscriber]] = collections.defaultdict(list)
+        self._latest: dict[str, Message] = {}
+        self._latest_at: dict[str, float] = {}
+        self._ack_waiters: dict[int, list[_AckWaiter]] = collections.defaultdict(list)
+        self._last_seq: int | None = None
+        self._stop = threading.Event()
+        self._threads: list[threading.Thread] = []
+        self._heartbeat_seen = threading.Event()
+
+    # -- lifecycle ---------------------------------------------------------------------------------
+
+    def open(self, timeout_s: float) -> None:
+        """Open the transport (retrying a TCP connect until ``timeout_s``) and start the threads."""
+        deadline = self.clock.now() + timeout_s
+        last_error = ""
+        while True:
+            try:
+                self._conn = mavutil.mavlink_connection(
+                    self.url,
+                    source_system=GCS_SYSTEM_ID,
+                    source_component=GCS_COMPONENT_ID,
+                    autoreconnect=True,
+                    dialect="ardupilotmega",
+                )
+                break
+            except (OSError, ValueError) as exc:
+                last_error = str(exc)
+            if self.clock.now() > deadline:
+                raise LinkError(f"{self.name}: cannot open {self.url} ({last_error})")
+            time.sleep(0.2)
+        if self._signing_key is not None:
+            self._conn.setup_signing(self._signing_key, sign_outgoing=True)
+        self._conn.mav.set_send_callback(self._on_sent)
+        for target, label in ((self._receive_loop, "rx"), (self._heartbeat_loop, "hb")):
+            thread = threading.Thread(target=target, name=f"{self.name}-{label}", daemon=True)
+            thread.start()
+            self._threads.append(thread)
+
+    def close(self) -> None:
+        self._stop.set()
+        for thread in self._threads:
+            thread.join(timeout=2.0)
+        if self._conn is not None:
+            with contextlib.suppress(Exception):
+                self._conn.close()
+        if self._tlog is not None:
+            self._tlog.close()
+
+    @property
+    def is_open(self) -> bool:
+        return self._conn is not None and not self._stop.is_set()
+
+    # -- receiving ---------------------------------------------------------------------------------
+
+    def subscribe(self, message_type: str, callback: Subscriber) -> None:
+        """Call ``callback(msg)`` on the receive thread for every ``message_type`` from the vehicle."""
+        with self._state_lock:
+            self._subscribers[message_type].append(callback)
+
+    def latest(self, message_type: str) -> Message | None:
+        with self._state_lock:
+            return self._latest.get(message_type)
+
+    def age_s(self, message_type: str) -> float:
+        """Mission seconds since the last ``message_type`` arrived (infinity if never)."""
+        with self._state_lock:
+            at = self._latest_at.get(message_type)
+        return float("inf") if at is None else self.clock.now() - at
+
+    def wait_heartbeat(self, timeout_s: float) -> Message:
+        if not self.clock.wait(self._heartbeat_seen, timeout_s):
+            raise LinkError(f"{self.name}: no HEARTBEAT from system {self.system_id} on {self.url}")
+        heartbeat = self.latest("HEARTBEAT")
+        assert heartbeat is not None
+        return heartbeat
+
+    def _receive_loop(self) -> None:
+        while not self._stop.is_set():
+            try:
+                msg = self._conn.recv_match(blocking=True, timeout=0.05)
+            except Exception:  # a transport hiccup (reset TCP peer, bad datagram) must not end the link
+                self.counters.bad_frames += 1
+                time.sleep(0.05)
+                continue
+            if msg is None:
+                continue
+            try:
+                self._dispatch(msg)
+            except Exception:
+                self.counters.subscriber_errors += 1
+
+    def _dispatch(self, msg: Message) -> None:
+        message_type = msg.get_type()
+        if message_type in ("BAD_DATA", "BAD_SIGNATURE") or msg.get_msgId() < 0:
+            self.counters.bad_frames += 1
+            return
+        if msg.get_srcSystem() != self.system_id:
+            self.counters.foreign += 1
+            return
+        self._count_sequence(msg.get_seq())
+        if self._tlog is not None:
+            self._tlog.write(msg.get_msgbuf())
+        if message_type == "HEARTBEAT" and msg.get_srcComponent() != AUTOPILOT_COMPONENT_ID:
+            return
+        with self._state_lock:
+            self._latest[message_type] = msg
+            self._latest_at[message_type] = self.clock.now()
+            callbacks = list(self._subscribers.get(message_type, ()))
+            waiters = list(self._ack_waiters.get(msg.command, ())) if message_type == "COMMAND_ACK" else []
+        if message_type == "HEARTBEAT":
+            self._heartbeat_seen.set()
+        for waiter in waiters:
+            waiter.results.append(msg.result)
+            waiter.event.set()
+        for callback in callbacks:
+            try:
+                callback(msg)
+            except Exception:
+                self.counters.subscriber_errors += 1
+
+    def _count_sequence(self, seq: int) -> None:
+        if self._last_seq is not None:
+            self.counters.lost += (seq - self._last_seq - 1) % 256
+        self._last_seq = seq
+        self.counters.received += 1
+
+    # -- sending -----------------------------------------------------------------------------------
+
+    def send(self, msg: Message) -> None:
+        """Send one encoded message; a transport error is counted, never raised."""
+        with self._send_lock:
+            try:
+                self._conn.mav.send(msg)
+            except Exception:
+                self.counters.bad_frames += 1
+
+    def _on_sent(self, msg: Message) -> None:
+        self.counters.sent += 1
+        if self._tlog is not None:
+            self._tlog.write(msg.get_msgbuf())
+
+    @property
+    def mav(self) -> Any:
+        """The pymavlink encoder, for building messages with ``*_encode``."""
+        return self._conn.mav
+
+    def _heartbeat_loop(self) -> None:
+        while not self._stop.is_set():
+            self.send(
+                self.mav.heartbeat_encode(
+                    mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE
+                )
+            )
+            self.clock.wait(self._stop, 1.0)
+
+    def command_long(self, command: int, *params: float) -> None:
+        """Send COMMAND_LONG and wait for MAV_RESULT_ACCEPTED, retrying on silence.
+
+        IN_PROGRESS extends the wait; TEMPORARILY_REJECTED is retried; any other refusal raises
+        :class:`CommandError` at once, as does silence after every retry.
+        """
+        args = [float(p) for p in params] + [0.0] * (7 - len(params))
+        name = command_name(command)
+        waiter = _AckWaiter()
+        with self._state_lock:
+            self._ack_waiters[command].append(waiter)
+        try:
+            last = "was never acknowledged"
+            for attempt in range(self.retries + 1):
+                self.send(
+                    self.mav.command_long_encode(
+                        self.system_id, AUTOPILOT_COMPONENT_ID, command, min(attempt, 255), *args
+                    )
+                )
+                outcome = self._await_result(waiter)
+                if outcome == mavlink.MAV_RESULT_ACCEPTED:
+                    return
+                if outcome is None:
+                    last = f"was not acknowledged after {attempt + 1} tries"
+                    continue
+                if outcome == mavlink.MAV_RESULT_TEMPORARILY_REJECTED:
+                    last = "was temporarily rejected on every try"
+                    self.clock.sleep(self.ack_timeout_s / 2)
+                    continue
+                raise CommandError(self.name, name, f"refused: {result_name(outcome)}")
+            raise CommandError(self.name, name, last)
+        finally:
+            with self._state_lock:
+                self._ack_waiters[command].remove(waiter)
+
+    def _await_result(self, waiter: _AckWaiter) -> int | None:
+        deadline = self.clock.now() + self.ack_timeout_s
+        while True:
+            while waiter.results:
+                result = waiter.results.popleft()
+                if result == mavlink.MAV_RESULT_IN_PROGRESS:
+                    deadline = self.clock.now() + self.ack_timeout_s
+                    continue
+                return result
+            waiter.event.clear()
+            if waiter.results:
+                continue
+            if not self.clock.wait(waiter.event, deadline - self.clock.now()):
+                return None
+
+    def request_streams(self, rates_hz: dict[str, float]) -> list[str]:
+        """Ask for each message at its rate with SET_MESSAGE_INTERVAL; for any the vehicle does not
+        accept, fall back to REQUEST_DATA_STREAM for its legacy group. Returns the fallbacks used."""
+        fallbacks: dict[int, float] = {}
+        for message_type, rate in rates_hz.items():
+            message_id = getattr(mavlink, f"MAVLINK_MSG_ID_{message_type}")
+            try:
+                self.command_long(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, message_id, 1e6 / rate)
+            except CommandError:
+                group = _LEGACY_STREAM_OF.get(message_type, mavlink.MAV_DATA_STREAM_ALL)
+                fallbacks[group] = max(rate, fallbacks.get(group, 0.0))
+        for group, rate in fallbacks.items():
+            self.send(
+                self.mav.request_data_stream_encode(
+                    self.system_id, AUTOPILOT_COMPONENT_ID, group, max(1, round(rate)), 1
+                )
+            )
+        return [mavlink.enums["MAV_DATA_STREAM"][g].name for g in fallbacks]
+
+    def send_attitude_target(
+        self, quaternion: Iterable[float], body_yaw_rate_rad_s: float, thrust: float
+    ) -> None:
+        """SET_ATTITUDE_TARGET with an attitude quaternion, a body yaw rate and a thrust value;
+        roll and pitch rates are ignored (type mask), so the vehicle tracks the attitude."""
+        type_mask = (
+            mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
+            | mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
+        )
+        boot_ms = int(self.clock.now() * 1000) & 0xFFFFFFFF
+        self.send(
+            self.mav.set_attitude_target_encode(
+                boot_ms,
+                self.system_id,
+                AUTOPILOT_COMPONENT_ID,
+                type_mask,
+                [float(q) for q in quaternion],
+                0.0,
+                0.0,
+                float(body_yaw_rate_rad_s),
+                float(thrust),
+            )
+        )

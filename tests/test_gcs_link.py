@@ -1,0 +1,186 @@
+"""The GCS link against small fake vehicles on loopback UDP: heartbeat, ACK/retry, streams, tlog."""
+
+import socket
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from gcs.clock import MissionClock
+from gcs.link import CommandError, MavlinkLink, mavlink, mavutil
+
+
+def free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+class FakeVehicle:
+    """A vehicle that heartbeats, drops the first ``drop_first`` commands, and answers the rest
+    with ``result`` (SET_MESSAGE_INTERVAL with ``interval_result``)."""
+
+    def __init__(
+        self,
+        port: int,
+        *,
+        system_id: int = 1,
+        drop_first: int = 0,
+        result: int = mavlink.MAV_RESULT_ACCEPTED,
+        interval_result: int = mavlink.MAV_RESULT_ACCEPTED,
+    ) -> None:
+        self.conn = mavutil.mavlink_connection(
+            f"udpout:127.0.0.1:{port}", source_system=system_id, source_component=1
+        )
+        self.drop_first = drop_first
+        self.result = result
+        self.interval_result = interval_result
+        self.commands: list[tuple[int, int]] = []  # (command, confirmation)
+        self.data_streams: list[int] = []
+        self.heartbeats_from_gcs = 0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        next_heartbeat = 0.0
+        while not self._stop.is_set():
+            if time.monotonic() >= next_heartbeat:
+                self.conn.mav.heartbeat_send(
+                    mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, 0, 0, 3
+                )
+                next_heartbeat = time.monotonic() + 0.1
+            msg = self.conn.recv_match(blocking=True, timeout=0.02)
+            if msg is None:
+                continue
+            kind = msg.get_type()
+            if kind == "HEARTBEAT":
+                self.heartbeats_from_gcs += 1
+            elif kind == "REQUEST_DATA_STREAM":
+                self.data_streams.append(msg.req_stream_id)
+            elif kind == "COMMAND_LONG":
+                self.commands.append((msg.command, msg.confirmation))
+                if len(self.commands) <= self.drop_first:
+                    continue
+                is_interval = msg.command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL
+                result = self.interval_result if is_interval else self.result
+                self.conn.mav.command_ack_send(msg.command, result)
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2)
+        self.conn.close()
+
+
+@pytest.fixture
+def port() -> int:
+    return free_udp_port()
+
+
+def open_link(port: int, tmp_path: Path, retries: int = 3) -> MavlinkLink:
+    link = MavlinkLink(
+        "uav1",
+        f"udpin:127.0.0.1:{port}",
+        1,
+        MissionClock(1.0),
+        tlog_path=tmp_path / "uav1.tlog",
+        ack_timeout_s=0.3,
+        retries=retries,
+    )
+    link.open(timeout_s=2.0)
+    return link
+
+
+def test_a_dropped_first_command_is_retried_with_a_new_confirmation(port: int, tmp_path: Path) -> None:
+    vehicle = FakeVehicle(port, drop_first=1)
+    link = open_link(port, tmp_path)
+    try:
+        link.wait_heartbeat(3.0)
+        link.command_long(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+        assert vehicle.commands == [
+            (mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0),
+            (mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1),
+        ]
+    finally:
+        link.close()
+        vehicle.close()
+
+
+def test_a_refusal_is_reported_at_once_naming_vehicle_and_result(port: int, tmp_path: Path) -> None:
+    vehicle = FakeVehicle(port, result=mavlink.MAV_RESULT_DENIED)
+    link = open_link(port, tmp_path)
+    try:
+        link.wait_heartbeat(3.0)
+        refused = "uav1: MAV_CMD_COMPONENT_ARM_DISARM refused: MAV_RESULT_DENIED"
+        with pytest.raises(CommandError, match=refused):
+            link.command_long(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+        assert len(vehicle.commands) == 1
+    finally:
+        link.close()
+        vehicle.close()
+
+
+def test_silence_fails_after_every_retry(port: int, tmp_path: Path) -> None:
+    vehicle = FakeVehicle(port, drop_first=100)
+    link = open_link(port, tmp_path, retries=2)
+    try:
+        link.wait_heartbeat(3.0)
+        with pytest.raises(CommandError, match="not acknowledged after 3 tries"):
+            link.command_long(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+        assert [c for _, c in vehicle.commands] == [0, 1, 2]
+    finally:
+        link.close()
+        vehicle.close()
+
+
+def test_unsupported_message_interval_falls_back_to_request_data_stream(port: int, tmp_path: Path) -> None:
+    vehicle = FakeVehicle(port, interval_result=mavlink.MAV_RESULT_UNSUPPORTED)
+    link = open_link(port, tmp_path)
+    try:
+        link.wait_heartbeat(3.0)
+        used = link.request_streams({"ATTITUDE": 20.0, "GPS_RAW_INT": 5.0})
+        assert used == ["MAV_DATA_STREAM_EXTRA1", "MAV_DATA_STREAM_RAW_SENSORS"]
+        deadline = time.monotonic() + 2.0
+        while len(vehicle.data_streams) < 2 and time.monotonic() < deadline:
+            time.sleep(0.02)
+        assert sorted(vehicle.data_streams) == sorted(
+            [mavlink.MAV_DATA_STREAM_EXTRA1, mavlink.MAV_DATA_STREAM_RAW_SENSORS]
+        )
+    finally:
+        link.close()
+        vehicle.close()
+
+
+def test_gcs_heartbeats_and_both_directions_land_in_a_readable_tlog(port: int, tmp_path: Path) -> None:
+    vehicle = FakeVehicle(port)
+    link = open_link(port, tmp_path)
+    try:
+        link.wait_heartbeat(3.0)
+        link.command_long(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+        time.sleep(0.3)
+        assert vehicle.heartbeats_from_gcs >= 1
+        assert link.counters.quality > 0.9
+    finally:
+        link.close()
+        vehicle.close()
+    log = mavutil.mavlink_connection(str(tmp_path / "uav1.tlog"))
+    seen = set()
+    while (msg := log.recv_match()) is not None:
+        seen.add((msg.get_type(), msg.get_srcSystem()))
+    assert ("HEARTBEAT", 1) in seen  # from the vehicle
+    assert ("HEARTBEAT", 255) in seen  # from the GCS
+    assert ("COMMAND_LONG", 255) in seen
+    assert ("COMMAND_ACK", 1) in seen
+
+
+def test_messages_from_another_system_are_ignored(port: int, tmp_path: Path) -> None:
+    vehicle = FakeVehicle(port, system_id=7)
+    link = open_link(port, tmp_path)
+    try:
+        time.sleep(0.4)
+        assert link.latest("HEARTBEAT") is None
+        assert link.counters.foreign > 0
+    finally:
+        link.close()
+        vehicle.close()
