@@ -23,6 +23,7 @@ a proportional climb-rate loop that is part of this contract.
 """
 
 import dataclasses
+import functools
 from typing import Any, Literal
 
 import numpy as np
@@ -133,17 +134,23 @@ def check_spec(found: ObsActionSpec, expected: ObsActionSpec, source: str) -> No
 
 def others_relative(pos: np.ndarray) -> np.ndarray:
     """For positions (..., N, D): (..., N, N - 1, D), row i holding p_j - p_i for j != i in order."""
-    n = pos.shape[-2]
-    rel = pos[..., None, :, :] - pos[..., :, None, :]  # [..., i, j] = p_j - p_i
-    keep = ~np.eye(n, dtype=bool)
-    return rel[..., keep, :].reshape(*pos.shape[:-2], n, n - 1, pos.shape[-1])
+    return pos[..., _other_indices(pos.shape[-2]), :] - pos[..., :, None, :]
+
+
+@functools.cache
+def _other_indices(n: int) -> np.ndarray:
+    """(N, N - 1) indices: row i lists every j != i in order."""
+    indices = np.array([[j for j in range(n) if j != i] for i in range(n)], dtype=np.intp)
+    indices = indices.reshape(n, n - 1)
+    indices.flags.writeable = False
+    return indices
 
 
 def particle_observations(pos: np.ndarray, vel: np.ndarray, targets: np.ndarray) -> np.ndarray:
     """Observations (..., N, 6 + 2 (N - 1)) from positions, velocities and targets (..., N, 2)."""
     others = others_relative(pos)
     flat_others = others.reshape(*others.shape[:-2], -1)
-    return np.concatenate([pos, vel, targets - pos, flat_others], axis=-1).astype(np.float32)
+    return np.concatenate([pos, vel, targets - pos, flat_others], axis=-1, dtype=np.float32)
 
 
 def heading_error_rad(pos_ned: np.ndarray, yaw_rad: np.ndarray, targets_ned: np.ndarray) -> np.ndarray:

@@ -8,6 +8,8 @@
 - mean episode reward: the per-agent reward summed over an episode, averaged over agents and episodes.
 """
 
+import functools
+
 import numpy as np
 
 
@@ -22,9 +24,19 @@ def pair_distances(pos: np.ndarray) -> np.ndarray:
 
 def contacts(pos: np.ndarray, collision_distance: float) -> np.ndarray:
     """Boolean (..., N, N) upper-triangular matrix of pairs i < j closer than ``collision_distance``."""
-    n = pos.shape[-2]
-    touching = pair_distances(pos) < collision_distance
-    return touching & np.triu(np.ones((n, n), dtype=bool), k=1)
+    return contacts_from_distances(pair_distances(pos), collision_distance)
+
+
+def contacts_from_distances(distances: np.ndarray, collision_distance: float) -> np.ndarray:
+    """:func:`contacts` from pair distances (..., N, N) already computed by :func:`pair_distances`."""
+    return (distances < collision_distance) & _upper_pairs(distances.shape[-1])
+
+
+@functools.cache
+def _upper_pairs(n: int) -> np.ndarray:
+    mask = np.triu(np.ones((n, n), dtype=bool), k=1)
+    mask.flags.writeable = False
+    return mask
 
 
 def new_contact_events(previous: np.ndarray, current: np.ndarray) -> np.ndarray:

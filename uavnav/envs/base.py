@@ -44,7 +44,7 @@ class MultiAgentEnv(Protocol):
 
     @property
     def step_seconds(self) -> float:
-        """Time one policy step represents (simulated seconds; 1.0 for the particle world)."""
+        """Time one policy step represents (simulated seconds; the physics dt for the particle world)."""
         ...
 
     @property
