@@ -16,9 +16,9 @@ import numpy as np
 def pair_distances(pos: np.ndarray) -> np.ndarray:
     """Distances (..., N, N) between every pair of agents; the diagonal is +inf."""
     delta = pos[..., :, None, :] - pos[..., None, :, :]
-    dist = np.linalg.norm(delta, axis=-1)
+    dist = np.sqrt(np.einsum("...k,...k->...", delta, delta))  # faster than np.linalg.norm
     n = pos.shape[-2]
-    dist[..., np.arange(n), np.arange(n)] = np.inf
+    dist.reshape(*dist.shape[:-2], n * n)[..., :: n + 1] = np.inf  # the diagonal, through a view
     return dist
 
 

@@ -193,15 +193,6 @@ class ParticleEnv:
         self._integrate(actions)
         self._t += 1
 
-        distances = metrics.pair_distances(self._pos)
-        touching = metrics.contacts_from_distances(distances, cfg.collision_distance)
-        collisions = metrics.new_contact_events(self._touching, touching)
-        if cfg.collision_penalty_mode is CollisionPenalty.PER_STEP:
-            charged = touching
-        else:
-            charged = touching & ~self._touching
-        self._touching = touching
-
         to_target = _norm(self._targets - self._pos)
         reached = to_target <= cfg.reach_radius
         rewards = to_target * -cfg.distance_weight
@@ -210,11 +201,22 @@ class ParticleEnv:
         else:
             np.add(rewards, cfg.reach_bonus, out=rewards, where=reached & ~self._ever_reached)
             self._ever_reached |= reached
-        if np.logical_or.reduce(charged, axis=None):
-            partners = np.add.reduce(charged, axis=-1) + np.add.reduce(charged, axis=-2)
-            rewards -= cfg.collision_penalty * partners
 
         num_worlds = self._pos.shape[0]
+        distances = metrics.pair_distances(self._pos)
+        touching = metrics.contacts_from_distances(distances, cfg.collision_distance)
+        if np.logical_or.reduce(touching, axis=None):  # new contacts are a subset of the touching pairs
+            collisions = metrics.new_contact_events(self._touching, touching)
+            if cfg.collision_penalty_mode is CollisionPenalty.PER_STEP:
+                charged = touching
+            else:
+                charged = touching & ~self._touching
+            partners = np.add.reduce(charged, axis=-1) + np.add.reduce(charged, axis=-2)
+            rewards -= cfg.collision_penalty * partners
+        else:
+            collisions = np.zeros(num_worlds, dtype=np.int_)
+        self._touching = touching
+
         return StepResult(
             obs=self._observations(),
             rewards=rewards,
@@ -229,7 +231,10 @@ class ParticleEnv:
         return separation_constraints(self._pos, self._config.safety_distance)
 
     def _integrate(self, actions: np.ndarray) -> None:
-        """One semi-implicit Euler step of the damped point mass, in place; actions are clipped first."""
+        """One semi-implicit Euler step of the damped point mass, in place; actions are clipped first.
+
+        Branch-free on purpose: every step costs the same few ufunc calls on preallocated arrays.
+        """
         cfg = self._config
         pos, vel, scratch = self._pos, self._vel, self._scratch
         np.minimum(actions, 1.0, out=scratch)
@@ -237,18 +242,18 @@ class ParticleEnv:
         scratch *= cfg.acceleration * cfg.dt
         vel *= 1.0 - cfg.damping
         vel += scratch
-        speed = _norm(vel)
-        too_fast = speed > cfg.max_speed
-        if np.logical_or.reduce(too_fast, axis=None):
-            vel[too_fast] *= (cfg.max_speed / speed[too_fast])[:, None]
+        speed = np.sqrt(np.einsum("...i,...i->...", vel, vel))
+        np.maximum(speed, cfg.max_speed, out=speed)
+        np.divide(cfg.max_speed, speed, out=speed)  # the speed cap's scale factor, <= 1
+        vel *= speed[..., None]
         np.multiply(vel, cfg.dt, out=scratch)
         pos += scratch
-        if cfg.walls:
+        if cfg.walls:  # inelastic walls: clamp, and stop the motion across the wall
             limit = cfg.arena_half - cfg.agent_radius
-            outside = np.abs(pos, out=scratch) > limit
-            if np.logical_or.reduce(outside, axis=None):
-                np.clip(pos, -limit, limit, out=pos)
-                vel[outside] = 0.0
+            np.minimum(pos, limit, out=pos)
+            np.maximum(pos, -limit, out=pos)
+            np.abs(pos, out=scratch)
+            np.copyto(vel, 0.0, where=scratch >= limit)
 
     def _observations(self) -> np.ndarray:
         return particle_observations(self._pos, self._vel, self._targets)
