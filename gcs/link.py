@@ -342,6 +342,34 @@ class MavlinkLink:
             if not self.clock.wait(waiter.event, deadline - self.clock.now()):
                 return None
 
+    def read_param(self, name: str, timeout_s: float) -> float | None:
+        """A parameter's value via PARAM_REQUEST_READ (retried), or None if it never came.
+
+        Only REAL32 parameters are read this way (PX4's byte-wise integer encoding is not decoded)."""
+        got = threading.Event()
+        value: list[float] = []
+
+        def on_value(msg: Message) -> None:
+            param_id = msg.param_id.decode() if isinstance(msg.param_id, bytes) else msg.param_id
+            if param_id.rstrip("\x00") == name and not got.is_set():
+                value.append(float(msg.param_value))
+                got.set()
+
+        self.subscribe("PARAM_VALUE", on_value)
+        try:
+            for _ in range(self.retries + 1):
+                self.send(
+                    self.mav.param_request_read_encode(
+                        self.system_id, AUTOPILOT_COMPONENT_ID, name.encode("ascii"), -1
+                    )
+                )
+                if self.clock.wait(got, timeout_s):
+                    return value[0]
+            return None
+        finally:
+            with self._state_lock:
+                self._subscribers["PARAM_VALUE"].remove(on_value)
+
     def request_streams(self, rates_hz: dict[str, float]) -> list[str]:
         """Ask for each message at its rate with SET_MESSAGE_INTERVAL; for any the vehicle does not
         accept, fall back to REQUEST_DATA_STREAM for its legacy group. Returns the fallbacks used."""

@@ -158,7 +158,9 @@ def test_gcs_heartbeats_and_both_directions_land_in_a_readable_tlog(port: int, t
     try:
         link.wait_heartbeat(3.0)
         link.command_long(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
-        time.sleep(0.3)
+        deadline = time.monotonic() + 2.5  # the GCS heartbeats at 1 Hz
+        while vehicle.heartbeats_from_gcs == 0 and time.monotonic() < deadline:
+            time.sleep(0.05)
         assert vehicle.heartbeats_from_gcs >= 1
         assert link.counters.quality > 0.9
     finally:
@@ -184,3 +186,22 @@ def test_messages_from_another_system_are_ignored(port: int, tmp_path: Path) -> 
     finally:
         link.close()
         vehicle.close()
+
+
+def test_commands_get_through_a_lossy_delayed_link(port: int, tmp_path: Path) -> None:
+    from gcs.lossy_proxy import LossyProxy
+
+    proxy = LossyProxy(f"udpin:127.0.0.1:{port}", loss=0.2, delay_s=0.1, seed=5)
+    vehicle = FakeVehicle(port)
+    link = MavlinkLink("uav1", proxy.gcs_url, 1, MissionClock(1.0), ack_timeout_s=0.4, retries=6)
+    link.open(timeout_s=2.0)
+    try:
+        link.wait_heartbeat(3.0)
+        for _ in range(5):
+            link.command_long(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+        assert proxy.dropped > 0
+        assert 0.6 < link.counters.quality < 0.95
+    finally:
+        link.close()
+        vehicle.close()
+        proxy.close()

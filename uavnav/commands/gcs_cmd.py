@@ -1,17 +1,69 @@
 """``uavnav gcs``: fly a mission over MAVLink with the trained policy and the safety layer"""
 
 import argparse
-
-from uavnav.errors import NotBuiltError
+from pathlib import Path
 
 NAME = "gcs"
 SUMMARY = "fly a mission over MAVLink with the trained policy and the safety layer"
-DESCRIPTION = "fly a mission over MAVLink with the trained policy and the safety layer"
+DESCRIPTION = """\
+Connect to every vehicle of a mission file (SITL or real; ArduPilot or PX4 conventions picked from
+each HEARTBEAT), fly each to its target with the policy and the safety layer on EKF estimates, then
+hover or land. Leaves a run directory: one .tlog per vehicle, flight.csv, summary.json and
+trajectory.png. The mission schema is in docs/gcs.md.
+
+example:
+  uavnav gcs --mission configs/missions/three-uav.yaml --sitl --speedup 2
+"""
+
+# kept in step with gcs.outcome.EXIT_CODE_HELP (a test checks), so --help needs no gcs import
+EPILOG = """\
+exit codes:
+  0    every vehicle reached its target, no separation or geofence violation
+  2    bad mission file or flags (nothing flew)
+  3    a healthy vehicle did not reach its target within timeouts.reach_s
+  4    two vehicles came closer than min_separation_m
+  5    a vehicle left the geofence (it was landed)
+  6    a vehicle failed: never connected, refused a command, or lost its link
+  130  interrupted (Ctrl-C): every vehicle was told to land
+  when several kinds happen, the first of 4, 5, 6, 3 wins
+"""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("rest", nargs=argparse.REMAINDER, help=argparse.SUPPRESS)
+    parser.epilog = EPILOG
+    parser.add_argument("--mission", required=True, type=Path, help="mission YAML file")
+    parser.add_argument(
+        "--sitl", action="store_true", help="fly every vehicle on a local 'uavnav sitl' fleet started here"
+    )
+    parser.add_argument("--speedup", type=float, default=None, help="SITL speedup (passed to uavnav sitl)")
+    parser.add_argument(
+        "--personality", choices=("ardupilot", "px4"), default=None, help="local SITL autopilot conventions"
+    )
+    parser.add_argument("--out", type=Path, default=None, help="run directory (default: runs/gcs-TIMESTAMP)")
+    parser.add_argument("--quiet", action="store_true", help="no live fleet table")
 
 
 def run(args: argparse.Namespace) -> int:
-    raise NotBuiltError("'uavnav gcs' is not built yet (issue 7)")
+    from gcs.mission import Personality, load_mission
+    from gcs.mission_run import default_run_dir, fly_mission
+    from uavnav.errors import UserError
+
+    if args.speedup is not None and args.speedup <= 0:
+        raise UserError(f"--speedup: got {args.speedup}, expected a number > 0")
+    mission = load_mission(args.mission)
+    out_dir = args.out or default_run_dir()
+    code, summary = fly_mission(
+        mission,
+        str(args.mission),
+        out_dir,
+        force_sitl=args.sitl,
+        speedup=args.speedup,
+        personality=Personality(args.personality) if args.personality else None,
+        show_table=not args.quiet,
+    )
+    reached = sum(1 for v in summary["vehicles"] if v["reached"])
+    print(
+        f"{summary['exit_reason']}: {reached}/{len(summary['vehicles'])} vehicles reached their targets, "
+        f"min separation {summary['min_separation_m']} m; run directory {out_dir}"
+    )
+    return int(code)

@@ -1,0 +1,146 @@
+"""Fly one mission end to end: check it, start the local SITL if asked, fly, leave the record.
+
+Everything that can refuse the mission (the file, the policy fit, signing keys) runs before any
+link opens. The run directory gets one .tlog per vehicle, flight.csv, summary.json,
+trajectory.png and, with a local fleet, sitl.log.
+"""
+
+import dataclasses
+import datetime
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from gcs.clock import MissionClock
+from gcs.display import LiveTable
+from gcs.link import read_signing_key
+from gcs.local_sitl import LocalSitl, LocalSitlError
+from gcs.mission import SITL, MissionConfig, Personality, SitlConfig
+from gcs.orchestrator import Orchestrator
+from gcs.outcome import ExitCode
+from gcs.policy_choice import ChosenPolicy, choose_policy
+from gcs.run_record import FlightRecorder, plot_trajectories, write_summary
+from gcs.vehicle import Vehicle
+from uavnav.errors import UserError
+
+UrlFilter = Callable[[int, str], str]
+
+
+def default_run_dir() -> Path:
+    stamp = datetime.datetime.now(datetime.UTC).strftime("%Y%m%d-%H%M%S")
+    return Path("runs") / f"gcs-{stamp}"
+
+
+def _signing_key(path: str | None, source: str, key: str) -> bytes | None:
+    if path is None:
+        return None
+    try:
+        return read_signing_key(path)
+    except (OSError, UnicodeDecodeError) as exc:
+        raise UserError(f"{source}: key '{key}': cannot read signing key {path} ({exc})") from None
+
+
+def fly_mission(
+    mission: MissionConfig,
+    source: str,
+    out_dir: Path,
+    *,
+    force_sitl: bool = False,
+    speedup: float | None = None,
+    personality: Personality | None = None,
+    policy: ChosenPolicy | None = None,
+    url_filter: UrlFilter | None = None,
+    show_table: bool = True,
+) -> tuple[ExitCode, dict]:
+    """Fly ``mission``; returns the exit code and the summary written to ``out_dir``."""
+    chosen = policy or choose_policy(mission, source)
+    keys = [
+        _signing_key(v.signing_key or mission.signing_key, source, f"vehicles[{i}].signing_key")
+        for i, v in enumerate(mission.vehicles)
+    ]
+    sitl_config = mission.sitl or SitlConfig()
+    if personality is not None:
+        sitl_config = dataclasses.replace(sitl_config, personality=personality)
+    if speedup is not None:
+        sitl_config = dataclasses.replace(sitl_config, speedup=speedup)
+    sitl_indices = [i for i, v in enumerate(mission.vehicles) if force_sitl or v.connection == SITL]
+    urls = {i: v.connection for i, v in enumerate(mission.vehicles)}
+    system_ids = {i: v.system_id for i, v in enumerate(mission.vehicles)}
+    out_dir.mkdir(parents=True, exist_ok=True)
+    fleet: LocalSitl | None = None
+    try:
+        if sitl_indices:
+            fleet = _start_fleet(mission, sitl_indices, sitl_config, out_dir)
+            for i, endpoint in zip(sitl_indices, fleet.wait_ready(60.0), strict=True):
+                urls[i], system_ids[i] = endpoint.url, endpoint.system_id
+        run_speedup = sitl_config.speedup if sitl_indices else 1.0
+        clock = MissionClock(run_speedup)
+        vehicles = [
+            Vehicle(
+                i,
+                v.name,
+                url_filter(i, urls[i]) if url_filter else urls[i],
+                system_ids[i],
+                mission.target_ned(i),
+                clock,
+                mission.geo_origin,
+                mission.timeouts,
+                out_dir,
+                keys[i],
+            )
+            for i, v in enumerate(mission.vehicles)
+        ]
+        names = [v.name for v in mission.vehicles]
+        recorder = FlightRecorder(out_dir / "flight.csv", names)
+        orchestrator = Orchestrator(
+            mission,
+            vehicles,
+            chosen.model.policy,
+            chosen.model.safety,
+            chosen.params,
+            clock,
+            on_tick=recorder,
+            on_display=LiveTable(sys.stderr) if show_table else None,
+        )
+        try:
+            result = orchestrator.run()
+        finally:
+            recorder.close()
+        summary = write_summary(
+            out_dir / "summary.json",
+            vehicles,
+            result,
+            {
+                "mission": source,
+                "policy": chosen.name,
+                "policy_algorithm": chosen.algorithm,
+                "safety_layer": orchestrator.safety is not None,
+                "control_hz": mission.control_hz,
+                "speedup": run_speedup,
+                "sitl_personality": sitl_config.personality.value if sitl_indices else None,
+            },
+        )
+        plot_trajectories(out_dir / "trajectory.png", recorder, mission.targets_ned(), names)
+        return result.exit_code, summary
+    except LocalSitlError as exc:
+        raise UserError(str(exc)) from None
+    finally:
+        if fleet is not None:
+            fleet.stop()
+
+
+def _start_fleet(mission: MissionConfig, indices: list[int], config: SitlConfig, out_dir: Path) -> LocalSitl:
+    spawns = [mission.vehicles[i].spawn_ned_m for i in indices]
+    spawn_ne = None if any(s is None for s in spawns) else np.array(spawns, dtype=float)
+    o = mission.origin
+    return LocalSitl(
+        len(indices),
+        personality=config.personality.value,
+        speedup=config.speedup,
+        home=(o.lat, o.lon, o.alt),
+        seed=config.seed,
+        spawn_ne_m=spawn_ne,
+        log_path=out_dir / "sitl.log",
+    )

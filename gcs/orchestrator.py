@@ -1,0 +1,376 @@
+"""The mission, phase by phase, for N vehicles at the control rate.
+
+Phases per vehicle (worker threads do the blocking parts, see :mod:`gcs.vehicle`): connect, wait
+healthy, (PX4: setpoint pre-stream), set the attitude mode and arm, ascend to cruise altitude above
+the spawn point, wait until the whole fleet is at cruise, fly the policy (EKF observation -> actor
+-> safety layer -> pitch/yaw setpoint, via :mod:`uavnav.contract`), hover at the target, then land
+and disarm or switch to the autopilot's hold mode.
+
+The control loop never blocks on a vehicle. A vehicle that loses its link or fails is left behind;
+the others carry on and see its last estimate as an obstacle, both in their observations and in the
+safety layer's separation constraints. The separation monitor and the geofence check run every tick;
+a vehicle outside the fence is landed.
+"""
+
+import dataclasses
+import math
+import time
+from collections.abc import Callable, Sequence
+from typing import Any, Protocol
+
+import numpy as np
+
+from gcs.clock import MissionClock
+from gcs.hold import hold_setpoint
+from gcs.mission import EndAction, MissionConfig
+from gcs.outcome import ExitCode, mission_exit_code
+from gcs.vehicle import Phase, Vehicle
+from uavnav.contract import (
+    FleetContractParams,
+    fleet_actions_to_setpoints,
+    fleet_observations,
+    separation_constraints,
+)
+
+CRUISE_TOLERANCE_M = 0.15
+UNSEEN_OBSTACLE_DISTANCE_M = 50.0
+
+
+@dataclasses.dataclass(frozen=True)
+class FlightTick:
+    """What one control tick saw and commanded, for the flight log."""
+
+    time_s: float
+    phases: tuple[Phase, ...]
+    est_pos_ned: np.ndarray  # (N, 3)
+    est_vel_ned: np.ndarray
+    est_yaw_rad: np.ndarray  # (N,)
+    true_pos_ned: np.ndarray  # (N, 3), NaN without SIM_STATE
+    setpoints: np.ndarray  # (N, 4) roll, pitch, yaw rate, climb rate; NaN when none was sent
+    thrust: np.ndarray  # (N,)
+    intervened: np.ndarray  # (N,) bool
+
+
+@dataclasses.dataclass
+class MissionResult:
+    exit_code: ExitCode
+    separation_violation: bool
+    geofence_violation: bool
+    min_separation_m: np.ndarray  # (N,) smallest distance to any other vehicle, truth if available
+    late_ticks: int
+    ticks: int
+    interventions: int
+    duration_s: float
+    interrupted: bool
+
+
+class Actor(Protocol):
+    """What the orchestrator needs from a policy (uavnav.policy.Policy): (N, obs_dim) -> (N, 2)."""
+
+    def act(self, obs: np.ndarray) -> np.ndarray: ...
+
+
+class SafetyLayer(Protocol):
+    """What the orchestrator needs from the safety layer (uavnav.policy): a SafetyCorrection with
+    ``actions`` (N, 2) and ``intervened`` (N,)."""
+
+    def correct(self, obs: np.ndarray, constraints: np.ndarray, actions: np.ndarray) -> Any: ...
+
+
+class Orchestrator:
+    def __init__(
+        self,
+        mission: MissionConfig,
+        vehicles: Sequence[Vehicle],
+        policy: Actor,
+        safety: SafetyLayer | None,
+        params: FleetContractParams,
+        clock: MissionClock,
+        on_tick: Callable[[FlightTick], None] | None = None,
+        on_display: Callable[["Orchestrator"], None] | None = None,
+    ) -> None:
+        self.mission = mission
+        self.vehicles = list(vehicles)
+        self.policy = policy
+        self.safety = safety if mission.use_safety_layer else None
+        self.params = params
+        self.clock = clock
+        self.on_tick = on_tick
+        self.on_display = on_display
+        self.period_s = 1.0 / mission.control_hz
+        self.targets = mission.targets_ned()
+        n = len(self.vehicles)
+        self.min_separation = np.full(n, np.inf)
+        self.separation_violation = False
+        self.geofence_violation = False
+        self.policy_started_s: float | None = None
+        self.interventions = 0
+        self.late_ticks = 0
+        self.ticks = 0
+        self._last_pos = np.array(
+            [
+                [UNSEEN_OBSTACLE_DISTANCE_M + 5.0 * i, UNSEEN_OBSTACLE_DISTANCE_M, -mission.cruise_alt_m]
+                for i in range(n)
+            ]
+        )
+        self._end_started: set[int] = set()
+
+    # -- the mission ------------------------------------------------------------------------------
+
+    def run(self) -> MissionResult:
+        started = self.clock.now()
+        for vehicle in self.vehicles:
+            vehicle.start(vehicle.bring_up)
+        interrupted = False
+        next_tick = self.clock.now()
+        last_display = 0.0
+        try:
+            while not all(v.phase.terminal for v in self.vehicles):
+                now = self.clock.now()
+                if now - next_tick > 0.5 * self.period_s:
+                    self.late_ticks += 1
+                    next_tick = now
+                self._tick(now)
+                self.ticks += 1
+                if self.on_display is not None and time.monotonic() - last_display > 1.0:
+                    last_display = time.monotonic()
+                    self.on_display(self)
+                if self._overall_deadline_passed(now, started):
+                    for vehicle in self.vehicles:
+                        if not vehicle.phase.terminal and not vehicle.busy:
+                            vehicle.fail(f"{vehicle.name}: mission timed out in phase {vehicle.phase.value}")
+                    if not any(v.busy for v in self.vehicles):
+                        break
+                next_tick += self.period_s
+                self.clock.sleep_until(next_tick)
+        except KeyboardInterrupt:
+            interrupted = True
+            self._land_everyone()
+        if self.on_display is not None:
+            self.on_display(self)
+        for vehicle in self.vehicles:
+            vehicle.link.close()
+        return self._result(started, interrupted)
+
+    def _overall_deadline_passed(self, now: float, started: float) -> bool:
+        t = self.mission.timeouts
+        budget = t.connect_s + t.healthy_s + t.ascent_s + t.reach_s + t.hover_s + t.land_s + 30.0
+        return now - started > budget
+
+    def _land_everyone(self) -> None:
+        """Ctrl-C: every vehicle that might be flying is told to land, in parallel."""
+        for vehicle in self.vehicles:
+            if vehicle.conventions is not None and vehicle.phase not in (Phase.LANDED, Phase.FAILED):
+                vehicle.phase = Phase.LANDING
+                vehicle.start(vehicle.land_and_disarm)
+        deadline = time.monotonic() + self.clock.wall_seconds(self.mission.timeouts.land_s) + 2.0
+        while any(v.busy for v in self.vehicles) and time.monotonic() < deadline:
+            time.sleep(0.05)
+
+    # -- one control tick ---------------------------------------------------------------------------
+
+    def _tick(self, now: float) -> None:
+        n = len(self.vehicles)
+        self._detect_lost_links()
+        estimates = [v.estimator.estimate() for v in self.vehicles]
+        for i, (vehicle, estimate) in enumerate(zip(self.vehicles, estimates, strict=True)):
+            if estimate.valid:
+                vehicle.last_estimate = estimate
+                self._last_pos[i] = estimate.pos_ned
+        pos = self._last_pos.copy()
+        vel = np.array([e.vel_ned if e.valid else np.zeros(3) for e in estimates])
+        euler = np.array([e.euler_rad for e in estimates])
+        rates = np.array([e.rates_body for e in estimates])
+        setpoints = np.full((n, 4), np.nan)
+        thrust = np.full(n, np.nan)
+        intervened = np.zeros(n, dtype=bool)
+
+        self._advance_phases(now, pos)
+        flying = [i for i, v in enumerate(self.vehicles) if v.phase is Phase.FLYING]
+        if flying:
+            obs = fleet_observations(pos, vel, rates, euler[:, 2], self.targets, self.params)
+            actions = np.asarray(self.policy.act(obs), dtype=np.float64)
+            if self.safety is not None:
+                constraints = separation_constraints(pos, self.mission.min_separation_m)
+                correction = self.safety.correct(obs, constraints, actions)
+                actions = np.asarray(correction.actions, dtype=np.float64)
+                intervened = np.asarray(correction.intervened, dtype=bool)
+            policy_sp = fleet_actions_to_setpoints(actions, -pos[:, 2], self.params)
+            for i in flying:
+                setpoints[i] = (
+                    policy_sp.roll_rad[i],
+                    policy_sp.pitch_rad[i],
+                    policy_sp.yaw_rate_rad_s[i],
+                    policy_sp.climb_rate_m_s[i],
+                )
+            self.interventions += int(intervened[flying].sum())
+        for i, vehicle in enumerate(self.vehicles):
+            if vehicle.phase in (Phase.ASCENDING, Phase.AT_CRUISE, Phase.HOVERING) and estimates[i].valid:
+                hold = self._hold_point(vehicle)
+                setpoints[i] = hold_setpoint(pos[i], vel[i], float(euler[i, 2]), hold)
+        for i, vehicle in enumerate(self.vehicles):
+            if vehicle.phase.streams_setpoints:
+                thrust[i] = self._send_setpoint(vehicle, setpoints[i], euler[i], vel[i])
+        self._monitor(pos)
+        if self.on_tick is not None:
+            truth = np.full((n, 3), np.nan)
+            for i, vehicle in enumerate(self.vehicles):
+                t = vehicle.estimator.truth()
+                if t is not None:
+                    truth[i] = t.pos_ned
+            self.on_tick(
+                FlightTick(
+                    now,
+                    tuple(v.phase for v in self.vehicles),
+                    pos,
+                    vel,
+                    euler[:, 2].copy(),
+                    truth,
+                    setpoints,
+                    thrust,
+                    intervened,
+                )
+            )
+
+    def _hold_point(self, vehicle: Vehicle) -> np.ndarray:
+        if vehicle.phase is Phase.HOVERING:
+            return self.targets[vehicle.index] if vehicle.reached else vehicle.hold_ned
+        assert vehicle.hold_ned is not None
+        return np.array([vehicle.hold_ned[0], vehicle.hold_ned[1], -self.mission.cruise_alt_m])
+
+    def _send_setpoint(self, vehicle: Vehicle, sp: np.ndarray, euler: np.ndarray, vel: np.ndarray) -> float:
+        conventions = vehicle.conventions
+        if conventions is None:
+            return math.nan
+        if vehicle.phase in (Phase.PRESTREAM, Phase.ARMING) or np.isnan(sp).any():
+            roll, pitch, yaw_rate, climb = 0.0, 0.0, 0.0, 0.0
+            thrust = conventions.idle_thrust()
+        else:
+            roll, pitch, yaw_rate, climb = (float(x) for x in sp)
+            tilt = math.acos(max(-1.0, min(1.0, math.cos(roll) * math.cos(pitch))))
+            thrust = conventions.thrust(climb, -float(vel[2]), tilt, self.period_s)
+        vehicle.link.send_attitude_target(euler_to_quaternion(roll, pitch, float(euler[2])), yaw_rate, thrust)
+        return thrust
+
+    # -- phase logic ----------------------------------------------------------------------------------
+
+    def _advance_phases(self, now: float, pos: np.ndarray) -> None:
+        t = self.mission.timeouts
+        cruise = self.mission.cruise_alt_m
+        for i, vehicle in enumerate(self.vehicles):
+            if vehicle.phase is Phase.ASCENDING and abs(-pos[i, 2] - cruise) < CRUISE_TOLERANCE_M:
+                vehicle.set_phase(Phase.AT_CRUISE)
+        waiting = [v for v in self.vehicles if v.phase is Phase.AT_CRUISE]
+        still_coming = [
+            v
+            for v in self.vehicles
+            if v.phase
+            in (Phase.CONNECTING, Phase.WAITING_HEALTHY, Phase.PRESTREAM, Phase.ARMING, Phase.ASCENDING)
+        ]
+        if waiting and not still_coming and self.policy_started_s is None:
+            self.policy_started_s = now
+        if self.policy_started_s is not None:
+            for vehicle in waiting:
+                vehicle.set_phase(Phase.FLYING)
+        for i, vehicle in enumerate(self.vehicles):
+            if vehicle.phase is Phase.ASCENDING and vehicle.ascent_started_s is None:
+                vehicle.ascent_started_s = now
+            if vehicle.phase is Phase.ASCENDING and now - vehicle.ascent_started_s > t.ascent_s:
+                vehicle.failure = f"{vehicle.name}: did not reach cruise altitude within {t.ascent_s:g} s"
+                vehicle.phase = Phase.LANDING
+                vehicle.start(vehicle.land_and_disarm)
+            if vehicle.phase is Phase.FLYING:
+                distance = float(np.linalg.norm(pos[i, :2] - self.targets[i, :2]))
+                if distance <= self.mission.reach_radius_m:
+                    vehicle.reached = True
+                    vehicle.time_to_target_s = now - self.policy_started_s
+                    vehicle.phase = Phase.HOVERING
+                    vehicle.hover_started_s = now
+                elif now - self.policy_started_s > t.reach_s:
+                    vehicle.hold_ned = pos[i].copy()
+                    vehicle.phase = Phase.HOVERING
+                    vehicle.hover_started_s = now
+        flying_left = any(v.phase is Phase.FLYING for v in self.vehicles)
+        for vehicle in self.vehicles:
+            if (
+                vehicle.phase is Phase.HOVERING
+                and not flying_left
+                and now - vehicle.hover_started_s >= t.hover_s
+                and vehicle.index not in self._end_started
+            ):
+                self._end_started.add(vehicle.index)
+                if self.mission.end_action is EndAction.LAND:
+                    vehicle.phase = Phase.LANDING
+                    vehicle.start(vehicle.land_and_disarm)
+                else:
+                    vehicle.start(vehicle.switch_to_hold)
+
+    def _detect_lost_links(self) -> None:
+        limit = self.mission.timeouts.link_lost_s
+        for vehicle in self.vehicles:
+            if vehicle.phase.airborne and vehicle.link.age_s("HEARTBEAT") > limit:
+                vehicle.failure = (
+                    f"{vehicle.name}: no HEARTBEAT for {limit:g} s in phase {vehicle.phase.value}"
+                )
+                vehicle.phase = Phase.LOST
+
+    def _monitor(self, est_pos: np.ndarray) -> None:
+        """Separation (truth where SIM_STATE gives it, else estimates) and the geofence (estimates)."""
+        pos = est_pos.copy()
+        for i, vehicle in enumerate(self.vehicles):
+            truth = vehicle.estimator.truth()
+            if truth is not None:
+                pos[i] = truth.pos_ned
+        airborne = np.array([v.phase.airborne or v.phase is Phase.LOST for v in self.vehicles])
+        n = len(self.vehicles)
+        if n > 1:
+            distances = np.linalg.norm(pos[:, None, :] - pos[None, :, :], axis=-1)
+            distances[np.eye(n, dtype=bool)] = np.inf
+            both = airborne[:, None] & airborne[None, :]
+            distances[~both] = np.inf
+            self.min_separation = np.minimum(self.min_separation, distances.min(axis=1))
+            if np.isfinite(distances).any() and distances.min() < self.mission.min_separation_m:
+                self.separation_violation = True
+        for i, vehicle in enumerate(self.vehicles):
+            outside = not self.mission.geofence.contains(est_pos[i])
+            if vehicle.phase.airborne and vehicle.phase is not Phase.LANDING and outside:
+                vehicle.fence_violated = True
+                self.geofence_violation = True
+                vehicle.failure = f"{vehicle.name}: left the geofence at {np.round(est_pos[i], 2).tolist()}"
+                vehicle.phase = Phase.LANDING
+                vehicle.start(vehicle.land_and_disarm)
+
+    def _result(self, started: float, interrupted: bool) -> MissionResult:
+        failed = any(v.failure is not None and not v.fence_violated for v in self.vehicles)
+        code = mission_exit_code(
+            separation_violation=self.separation_violation,
+            geofence_violation=self.geofence_violation,
+            vehicle_failed=failed,
+            all_reached=all(v.reached for v in self.vehicles),
+        )
+        if interrupted:
+            code = ExitCode.INTERRUPTED
+        return MissionResult(
+            exit_code=code,
+            separation_violation=self.separation_violation,
+            geofence_violation=self.geofence_violation,
+            min_separation_m=self.min_separation,
+            late_ticks=self.late_ticks,
+            ticks=self.ticks,
+            interventions=self.interventions,
+            duration_s=self.clock.now() - started,
+            interrupted=interrupted,
+        )
+
+
+def euler_to_quaternion(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
+    """(w, x, y, z) of ZYX Euler angles, as SET_ATTITUDE_TARGET wants it."""
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    return (
+        cr * cp * cy + sr * sp * sy,
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+    )

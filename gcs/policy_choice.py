@@ -1,0 +1,62 @@
+"""Which policy flies a mission, refused before anything flies if it does not fit.
+
+``policy: auto`` (the default) picks the shipped fleet model for the mission's agent count
+(preferring Safe-MADDPG). When none is shipped the mission is refused with a one-line error that
+names the scripted fallback; the GCS never silently flies a baseline in place of a trained model.
+Any other value goes to :func:`uavnav.policy.load_model` (a shipped name, a checkpoint path, or the
+scripted heading controller ``fleet-n{N}-scripted``). The model's observation/action spec must match
+the mission (world, agent count, layout, cruise altitude), via :func:`uavnav.contract.check_spec`.
+"""
+
+import dataclasses
+from typing import Any
+
+from gcs.mission import AUTO_POLICY, MissionConfig
+from uavnav.contract import FleetContractParams, check_spec, fleet_spec
+from uavnav.errors import UserError
+
+
+@dataclasses.dataclass(frozen=True)
+class ChosenPolicy:
+    name: str
+    algorithm: str
+    model: Any  # uavnav.policy.LoadedModel
+    params: FleetContractParams
+
+
+def scripted_name(num_agents: int) -> str:
+    return f"fleet-n{num_agents}-scripted"
+
+
+def _shipped_fleet_model(num_agents: int) -> str | None:
+    from uavnav.policy import list_models
+
+    candidates = [m for m in list_models() if m.world == "fleet" and m.num_agents == num_agents]
+    candidates.sort(key=lambda m: (m.algorithm != "safe-maddpg", m.name))
+    return candidates[0].name if candidates else None
+
+
+def choose_policy(mission: MissionConfig, source: str) -> ChosenPolicy:
+    """Load the mission's policy and check it fits; raises UserError (exit 2) otherwise."""
+    from uavnav.policy import load_model
+
+    n = mission.num_vehicles
+    name = mission.policy
+    if name == AUTO_POLICY:
+        shipped = _shipped_fleet_model(n)
+        if shipped is None:
+            raise UserError(
+                f"{source}: key 'policy': no shipped fleet model for {n} agents; "
+                f"set 'policy: {scripted_name(n)}' (scripted heading controller) or a checkpoint path"
+            )
+        name = shipped
+    model = load_model(name)
+    if model.spec.world != "fleet":
+        raise UserError(
+            f"{source}: key 'policy': {name} was trained for the {model.spec.world} world, not fleet"
+        )
+    known = {f.name for f in dataclasses.fields(FleetContractParams)}
+    trained = {k: v for k, v in model.spec.params.items() if k in known}
+    params = FleetContractParams(**{**trained, "cruise_alt_m": mission.cruise_alt_m})
+    check_spec(model.spec, fleet_spec(n, params), f"{source}: policy {name}")
+    return ChosenPolicy(name=name, algorithm=model.algorithm, model=model, params=params)

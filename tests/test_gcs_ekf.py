@@ -1,0 +1,74 @@
+"""The per-vehicle EKF on synthetic flights: it converges, beats raw GPS, and rejects outliers."""
+
+import numpy as np
+import pytest
+
+from gcs.ekf import GRAVITY_M_S2, PositionEkf, rotation_body_to_ned
+
+IMU_HZ, GPS_HZ = 50, 10
+GPS_STD_M = 0.3
+
+
+def synthetic_flight(seconds: float, rng: np.random.Generator):
+    """A vehicle flying a 2 m circle at 1 m altitude with slow yaw; yields IMU/GPS/baro samples."""
+    dt = 1.0 / IMU_HZ
+    omega = 0.4
+    bias = np.array([0.08, -0.05, 0.1])
+    for k in range(int(seconds * IMU_HZ)):
+        t = k * dt
+        pos = np.array([2.0 * np.cos(omega * t), 2.0 * np.sin(omega * t), -1.0])
+        vel = np.array([-2.0 * omega * np.sin(omega * t), 2.0 * omega * np.cos(omega * t), 0.0])
+        acc = np.array([-2.0 * omega**2 * np.cos(omega * t), -2.0 * omega**2 * np.sin(omega * t), 0.0])
+        euler = (0.05 * np.sin(t), -0.04 * np.cos(t), 0.3 * t)
+        rotation = rotation_body_to_ned(*euler)
+        specific_force = rotation.T @ (acc - np.array([0.0, 0.0, GRAVITY_M_S2]))
+        imu = specific_force + bias + rng.normal(0.0, 0.1, 3)
+        gps = pos + rng.normal(0.0, [GPS_STD_M, GPS_STD_M, 0.5]) if k % (IMU_HZ // GPS_HZ) == 0 else None
+        gps_vel = vel[:2] + rng.normal(0.0, 0.1, 2) if gps is not None else None
+        baro = 100.0 - pos[2] + rng.normal(0.0, 0.1) if gps is not None else None
+        yield t, pos, rotation, imu, gps, gps_vel, baro
+
+
+def run_filter(seconds: float, seed: int, outlier_at_s: float | None = None):
+    rng = np.random.default_rng(seed)
+    ekf = PositionEkf()
+    errors, jumps = [], []
+    for t, pos, rotation, imu, gps, gps_vel, baro in synthetic_flight(seconds, rng):
+        ekf.predict(1.0 / IMU_HZ, imu, rotation)
+        if gps is not None:
+            if outlier_at_s is not None and abs(t - outlier_at_s) < 1e-9:
+                before = ekf.pos_ned
+                accepted = ekf.update_gps(gps + np.array([8.0, -6.0, 0.0]), gps_vel)
+                jumps.append((accepted, np.linalg.norm(ekf.pos_ned[:2] - before[:2])))
+            else:
+                ekf.update_gps(gps, gps_vel)
+            ekf.update_baro(baro)
+        if t > 5.0:
+            errors.append(np.linalg.norm(ekf.pos_ned[:2] - pos[:2]))
+    return ekf, np.sqrt(np.mean(np.square(errors))), jumps
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_converges_to_well_below_the_gps_noise(seed: int) -> None:
+    ekf, rmse, _ = run_filter(30.0, seed)
+    assert rmse < 0.6 * GPS_STD_M
+    assert ekf.rejected <= 3  # gate at 99.9 %: honest fixes almost never fail it
+
+
+def test_a_gps_outlier_is_rejected_and_does_not_move_the_estimate() -> None:
+    _, rmse, jumps = run_filter(20.0, seed=3, outlier_at_s=12.0)
+    [(accepted, jump)] = jumps
+    assert not accepted
+    assert jump < 0.05
+    assert rmse < 0.6 * GPS_STD_M
+
+
+def test_a_filter_that_lost_track_reinitialises_from_gps() -> None:
+    ekf = PositionEkf()
+    ekf.initialise(np.zeros(3))
+    rotation = np.eye(3)
+    level = np.array([0.0, 0.0, -GRAVITY_M_S2])
+    for _ in range(200):  # the vehicle was moved 20 m while the filter was not told
+        ekf.predict(0.02, level, rotation)
+        ekf.update_gps(np.array([20.0, 0.0, 0.0]))
+    assert np.linalg.norm(ekf.pos_ned - np.array([20.0, 0.0, 0.0])) < 1.0
