@@ -1,0 +1,421 @@
+"""One vehicle's MAVLink endpoint: receive, check, dispatch, answer, and stream telemetry.
+
+Everything from the network passes through :meth:`VehicleLink.receive`, which never raises: bytes
+that are not a frame, frames with a bad CRC, unknown message ids, packets for another system and
+(with a signing key) unsigned, wrongly signed or replayed packets are dropped and counted in
+:attr:`VehicleLink.counters`. Handlers then translate requests into :class:`FlightLogic` calls;
+every command is idempotent, so a retried duplicate only repeats its COMMAND_ACK.
+
+Lockstep (this project's extension, see docs/sitl.md): COMMAND_LONG ``MAV_CMD_USER_1`` (31010)
+with param1 = step number and param2 = physics ticks asks the fleet to advance; the ACK is sent
+when the step has run (by the server, through :meth:`ack_step`).
+"""
+
+import math
+import time
+from collections.abc import Callable
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from fdm.sitl import messages
+from fdm.sitl.flight import AttitudeSetpoint, FlightLogic
+from fdm.sitl.framing import FrameSplitter, LinkCounters
+from fdm.sitl.messages import Snapshot, TelemetryBuilder, euler_from_quaternion
+from fdm.sitl.params import ParamStore
+from fdm.sitl.personality import Guidance, Personality, ThrustMeaning
+from fdm.sitl.schedule import STREAMED, TelemetrySchedule
+from fdm.sitl.signing import SignatureChecker, Verdict, sign_outgoing
+
+M = mavlink
+COMPONENT_ID = 1
+LOCKSTEP_STEP_COMMAND = M.MAV_CMD_USER_1
+THRUST_BODY_SET = 32  # ATTITUDE_TARGET_TYPEMASK_THRUST_BODY_SET
+GCS_AUTOPILOTS = {M.MAV_AUTOPILOT_INVALID}
+MAX_STATUSTEXT = 50
+FLIGHT_SW_VERSION = (4 << 24) | (5 << 16) | (0 << 8) | 255  # 4.5.0 official
+VERDICT_COUNTER = {
+    Verdict.UNSIGNED: "unsigned_rejected",
+    Verdict.BAD_SIGNATURE: "bad_signature",
+    Verdict.REPLAYED: "replayed",
+}
+
+# (step number, ticks, link) -> None; the server collects step requests from every vehicle
+StepRequest = Callable[[int, int, "VehicleLink"], None]
+
+
+class VehicleLink:
+    def __init__(
+        self,
+        sysid: int,
+        personality: Personality,
+        flight: FlightLogic,
+        params: ParamStore,
+        telemetry: TelemetryBuilder,
+        signing_key: bytes | None,
+        send: Callable[[bytes], None],
+        step_request: StepRequest | None = None,
+    ) -> None:
+        self.sysid = sysid
+        self.personality = personality
+        self.flight = flight
+        self.params = params
+        self.counters = LinkCounters()
+        self.codec = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=COMPONENT_ID)
+        self.codec.robust_parsing = True
+        if signing_key is not None:
+            sign_outgoing(self.codec, signing_key)
+        self.telemetry = telemetry
+        telemetry.codec = self.codec
+        self.schedule = TelemetrySchedule()
+        self._checker = SignatureChecker(signing_key)
+        self._send_bytes = send
+        self._step_request = step_request
+        self._splitters: dict[object, FrameSplitter] = {}
+        self._snapshot: Snapshot | None = None
+        self._param_cursor: int | None = None  # next index of a running PARAM_REQUEST_LIST
+        self._handlers: dict[int, Callable[[mavlink.MAVLink_message], None]] = {
+            M.MAVLINK_MSG_ID_HEARTBEAT: self._on_heartbeat,
+            M.MAVLINK_MSG_ID_COMMAND_LONG: self._on_command_long,
+            M.MAVLINK_MSG_ID_COMMAND_INT: self._on_command_int,
+            M.MAVLINK_MSG_ID_SET_MODE: self._on_set_mode,
+            M.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET: self._on_set_attitude_target,
+            M.MAVLINK_MSG_ID_PARAM_REQUEST_LIST: self._on_param_request_list,
+            M.MAVLINK_MSG_ID_PARAM_REQUEST_READ: self._on_param_request_read,
+            M.MAVLINK_MSG_ID_PARAM_SET: self._on_param_set,
+            M.MAVLINK_MSG_ID_MISSION_REQUEST_LIST: self._on_mission_request_list,
+            M.MAVLINK_MSG_ID_MISSION_COUNT: self._on_mission_count,
+            M.MAVLINK_MSG_ID_MISSION_CLEAR_ALL: self._on_mission_clear_all,
+            M.MAVLINK_MSG_ID_REQUEST_DATA_STREAM: self._on_request_data_stream,
+            M.MAVLINK_MSG_ID_TIMESYNC: self._on_timesync,
+        }
+
+    # ---- inbound ------------------------------------------------------------------------------
+
+    def receive(self, peer: object, data: bytes, datagram: bool) -> None:
+        """Bytes from one peer (a TCP connection or a UDP datagram); never raises."""
+        splitter = self._splitters.get(peer)
+        if splitter is None:
+            if len(self._splitters) > 64:
+                self._splitters.clear()
+            splitter = self._splitters[peer] = FrameSplitter(self.codec, self.counters)
+        try:
+            frames = splitter.feed(data)
+        except Exception:  # defensive: framing must never take the vehicle down
+            self.counters.garbage_bytes += len(data)
+            frames = []
+        if datagram:
+            splitter.end_of_datagram()
+        for msg in frames:
+            self._dispatch(msg)
+
+    def forget_peer(self, peer: object) -> None:
+        self._splitters.pop(peer, None)
+
+    def _dispatch(self, msg: mavlink.MAVLink_message) -> None:
+        verdict = self._checker.check(msg)
+        if verdict is not Verdict.ACCEPTED:
+            name = VERDICT_COUNTER[verdict]
+            setattr(self.counters, name, getattr(self.counters, name) + 1)
+            return
+        target_sys = getattr(msg, "target_system", 0)
+        target_comp = getattr(msg, "target_component", 0)
+        if target_sys not in (0, self.sysid) or target_comp not in (0, COMPONENT_ID):
+            self.counters.wrong_target += 1
+            return
+        name = msg.get_type()
+        self.counters.by_type[name] = self.counters.by_type.get(name, 0) + 1
+        handler = self._handlers.get(msg.get_msgId())
+        if handler is None:
+            return
+        try:
+            handler(msg)
+        except Exception:  # a valid frame with absurd field values must not stop the vehicle
+            self.counters.by_type["handler_error"] = self.counters.by_type.get("handler_error", 0) + 1
+
+    # ---- outbound -----------------------------------------------------------------------------
+
+    def send(self, msg: mavlink.MAVLink_message) -> None:
+        buf = msg.pack(self.codec)
+        self.codec.seq = (self.codec.seq + 1) % 256
+        self._send_bytes(bytes(buf))
+
+    def heartbeat(self) -> mavlink.MAVLink_message:
+        p, f = self.personality, self.flight
+        armed = f.autopilot.armed
+        if self._snapshot is not None and self._snapshot.crashed:
+            status = M.MAV_STATE_CRITICAL if armed else M.MAV_STATE_EMERGENCY
+        elif f.failsafe is not None and armed:
+            status = M.MAV_STATE_CRITICAL
+        else:
+            status = M.MAV_STATE_ACTIVE if armed else M.MAV_STATE_STANDBY
+        return self.codec.heartbeat_encode(
+            M.MAV_TYPE_QUADROTOR, p.autopilot, p.base_mode(f.mode, armed), p.custom_mode(f.mode), status
+        )
+
+    def stream(self, snapshot: Snapshot) -> None:
+        """Send whatever telemetry and status text is due at ``snapshot.time_s``."""
+        self._snapshot = snapshot
+        while self.flight.statustext:
+            severity, text = self.flight.statustext.popleft()
+            self.send(self.codec.statustext_encode(severity, text.encode("utf-8")[:MAX_STATUSTEXT]))
+        for msg_id in self.schedule.due(snapshot.time_s):
+            self._send_message(msg_id, snapshot)
+        if self._param_cursor is not None:
+            self._continue_param_list()
+
+    def send_heartbeat_now(self) -> None:
+        self.send(self.heartbeat())
+
+    def _send_message(self, msg_id: int, s: Snapshot) -> bool:
+        if msg_id == M.MAVLINK_MSG_ID_HEARTBEAT:
+            self.send(self.heartbeat())
+        elif msg_id == M.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
+            self.send(self._autopilot_version())
+        elif msg_id == M.MAVLINK_MSG_ID_SYS_STATUS:
+            self.send(self.telemetry.sys_status(s, prearm_ok=not self.flight.prearm_failure()))
+        elif msg_id == M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE:
+            self.send(self.telemetry.extended_sys_state(s, self._landed_state(s)))
+        elif msg_id in self.telemetry.builders:
+            self.send(self.telemetry.builders[msg_id](s))
+        else:
+            return False
+        return True
+
+    def _landed_state(self, s: Snapshot) -> int:
+        guidance = self.personality.guidance(self.flight.mode)
+        if s.landed or not s.armed:
+            return M.MAV_LANDED_STATE_ON_GROUND
+        if self.flight.takeoff_target_m is not None:
+            return M.MAV_LANDED_STATE_TAKEOFF
+        if guidance is Guidance.LAND:
+            return M.MAV_LANDED_STATE_LANDING
+        return M.MAV_LANDED_STATE_IN_AIR
+
+    def _autopilot_version(self) -> mavlink.MAVLink_message:
+        uid = 0x5541_564E_0000_0000 + self.sysid  # "UAVN" + system id
+        return self.codec.autopilot_version_encode(
+            self.personality.capabilities, FLIGHT_SW_VERSION, 0, 0, 0,
+            [0] * 8, [0] * 8, [0] * 8, 0, 0, uid,
+        )  # fmt: skip
+
+    # ---- handlers -----------------------------------------------------------------------------
+
+    def _now(self) -> float:
+        return self._snapshot.time_s if self._snapshot is not None else 0.0
+
+    def _on_heartbeat(self, msg: mavlink.MAVLink_message) -> None:
+        if msg.autopilot in GCS_AUTOPILOTS or msg.type == M.MAV_TYPE_GCS:
+            self.flight.gcs_heartbeat(self._now())
+
+    def _on_command_long(self, msg: mavlink.MAVLink_message) -> None:
+        params = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
+        self._command(msg, msg.command, params)
+
+    def _on_command_int(self, msg: mavlink.MAVLink_message) -> None:
+        x = msg.x / 1e7 if msg.x else math.nan
+        y = msg.y / 1e7 if msg.y else math.nan
+        params = (msg.param1, msg.param2, msg.param3, msg.param4, x, y, msg.z)
+        self._command(msg, msg.command, params)
+
+    def _ack(self, msg: mavlink.MAVLink_message, command: int, result: int, result_param2: int = 0) -> None:
+        header = msg.get_header()
+        self.send(
+            self.codec.command_ack_encode(
+                command, result, 0, result_param2, header.srcSystem, header.srcComponent
+            )
+        )
+
+    def _command(self, msg: mavlink.MAVLink_message, command: int, p: tuple[float, ...]) -> None:
+        if command == LOCKSTEP_STEP_COMMAND:
+            self._lockstep_request(msg, p)
+            return
+        try:
+            result = self._execute(command, p)
+        except (ValueError, OverflowError, TypeError):  # absurd parameter values
+            result = M.MAV_RESULT_DENIED
+        self._ack(msg, command, result)
+
+    def _execute(self, command: int, p: tuple[float, ...]) -> int:
+        f = self.flight
+        refused = self.personality.arm_failed_result
+        if command == M.MAV_CMD_COMPONENT_ARM_DISARM:
+            force = _is_int(p[1]) and int(p[1]) in self.personality.force_magic
+            if p[0] == 1:
+                ok, _ = f.request_arm(force)
+            elif p[0] == 0:
+                ok, _ = f.request_disarm(force)
+            else:
+                return M.MAV_RESULT_DENIED
+            return M.MAV_RESULT_ACCEPTED if ok else refused
+        if command == M.MAV_CMD_DO_SET_MODE:
+            if not int(p[0]) & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+                return M.MAV_RESULT_DENIED
+            mode = self.personality.mode_from_command(p[1], p[2])
+            if mode is None:
+                return M.MAV_RESULT_DENIED
+            ok, _ = f.request_mode(mode)
+            return M.MAV_RESULT_ACCEPTED if ok else refused
+        if command == M.MAV_CMD_NAV_TAKEOFF:
+            ok, _ = f.request_takeoff(p[6], self.telemetry.home.alt_m)
+            return M.MAV_RESULT_ACCEPTED if ok else refused
+        if command == M.MAV_CMD_NAV_LAND:
+            ok, _ = f.request_land()
+            return M.MAV_RESULT_ACCEPTED if ok else refused
+        if command == M.MAV_CMD_SET_MESSAGE_INTERVAL:
+            if not _is_int(p[0]):
+                return M.MAV_RESULT_DENIED
+            ok = self.schedule.set_interval_us(int(p[0]), p[1], self._now())
+            return M.MAV_RESULT_ACCEPTED if ok else M.MAV_RESULT_DENIED
+        if command == M.MAV_CMD_GET_MESSAGE_INTERVAL:
+            return self._message_interval(p[0])
+        if command in (
+            M.MAV_CMD_REQUEST_MESSAGE,
+            M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES,
+            M.MAV_CMD_GET_HOME_POSITION,
+        ):
+            msg_id = {
+                M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: M.MAVLINK_MSG_ID_AUTOPILOT_VERSION,
+                M.MAV_CMD_GET_HOME_POSITION: M.MAVLINK_MSG_ID_HOME_POSITION,
+            }.get(command, p[0])
+            return self._request_message(msg_id)
+        return M.MAV_RESULT_UNSUPPORTED
+
+    def _request_message(self, msg_id: float) -> int:
+        if not _is_int(msg_id) or self._snapshot is None:
+            return M.MAV_RESULT_DENIED
+        msg_id = int(msg_id)
+        if msg_id == M.MAVLINK_MSG_ID_MESSAGE_INTERVAL:
+            return M.MAV_RESULT_DENIED
+        if msg_id == M.MAVLINK_MSG_ID_PARAM_VALUE:
+            return M.MAV_RESULT_DENIED
+        return (
+            M.MAV_RESULT_ACCEPTED if self._send_message(msg_id, self._snapshot) else M.MAV_RESULT_UNSUPPORTED
+        )
+
+    def _message_interval(self, msg_id: float) -> int:
+        if not _is_int(msg_id):
+            return M.MAV_RESULT_DENIED
+        msg_id = int(msg_id)
+        if msg_id not in STREAMED:
+            self.send(self.codec.message_interval_encode(msg_id, 0))
+            return M.MAV_RESULT_ACCEPTED
+        interval = self.schedule.interval_s(msg_id)
+        self.send(self.codec.message_interval_encode(msg_id, -1 if interval is None else int(interval * 1e6)))
+        return M.MAV_RESULT_ACCEPTED
+
+    def _lockstep_request(self, msg: mavlink.MAVLink_message, p: tuple[float, ...]) -> None:
+        if self._step_request is None or not _is_int(p[0]) or not _is_int(p[1]) or p[1] < 1:
+            self._ack(msg, LOCKSTEP_STEP_COMMAND, M.MAV_RESULT_DENIED)
+            return
+        header = msg.get_header()
+        self._lockstep_reply_to = (header.srcSystem, header.srcComponent)
+        self._step_request(int(p[0]), int(p[1]), self)
+
+    def ack_step(self, step: int, result: int) -> None:
+        """Answer a lockstep step request once the step has run (or was refused)."""
+        target = getattr(self, "_lockstep_reply_to", (0, 0))
+        self.send(self.codec.command_ack_encode(LOCKSTEP_STEP_COMMAND, result, 0, step & 0x7FFFFFFF, *target))
+
+    def _on_set_mode(self, msg: mavlink.MAVLink_message) -> None:
+        # SET_MODE has no ACK message of its own; ArduPilot and PX4 answer with COMMAND_ACK for DO_SET_MODE
+        if not msg.base_mode & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            result = M.MAV_RESULT_DENIED
+        else:
+            mode = self.personality.mode_from_custom(msg.custom_mode)
+            ok = mode is not None and self.flight.request_mode(mode)[0]
+            result = M.MAV_RESULT_ACCEPTED if ok else M.MAV_RESULT_DENIED
+        self._ack(msg, M.MAV_CMD_DO_SET_MODE, result)
+
+    def _on_set_attitude_target(self, msg: mavlink.MAVLink_message) -> None:
+        mask = msg.type_mask
+        now = self._now()
+        q = tuple(float(v) for v in msg.q)
+        if mask & M.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE or not all(map(math.isfinite, q)):
+            roll = pitch = 0.0
+            yaw = None
+        else:
+            roll, pitch, yaw_angle = euler_from_quaternion(q)  # type: ignore[arg-type]
+            yaw = None if not mask & M.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE else yaw_angle
+        yaw_rate = 0.0 if mask & M.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE else float(msg.body_yaw_rate)
+        if mask & M.ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE:
+            hover = self.params.values.get("MPC_THR_HOVER", 0.5)
+            thrust_in = 0.5 if self.personality.thrust is ThrustMeaning.CLIMB_RATE else float(hover)
+        elif mask & THRUST_BODY_SET:
+            thrust_in = -float(msg.thrust_body[2])
+        else:
+            thrust_in = float(msg.thrust)
+        if not all(map(math.isfinite, (roll, pitch, yaw_rate, thrust_in))):
+            return
+        climb, thrust = self.personality.vertical_demand(thrust_in, self.params.values)
+        self.flight.accept_setpoint(AttitudeSetpoint(roll, pitch, yaw, yaw_rate, climb, thrust, now))
+        target_q = messages.quaternion((roll, pitch, yaw if yaw is not None else 0.0))  # type: ignore[arg-type]
+        self.telemetry.set_target(target_q, (0.0, 0.0, yaw_rate), thrust_in, mask)
+
+    def _param_value(self, index: int) -> mavlink.MAVLink_message:
+        name, value, ptype = self.params.get(index)
+        wire = self.params.encode(value, ptype)
+        return self.codec.param_value_encode(name.encode("ascii"), wire, ptype, len(self.params), index)
+
+    def _on_param_request_list(self, msg: mavlink.MAVLink_message) -> None:
+        self._param_cursor = 0
+        self._continue_param_list()
+
+    def _continue_param_list(self) -> None:
+        """Send the table in slices so a long list never floods one tick."""
+        assert self._param_cursor is not None
+        end = min(self._param_cursor + 20, len(self.params))
+        for index in range(self._param_cursor, end):
+            self.send(self._param_value(index))
+        self._param_cursor = None if end >= len(self.params) else end
+
+    def _on_param_request_read(self, msg: mavlink.MAVLink_message) -> None:
+        if msg.param_index >= 0:
+            index = msg.param_index if msg.param_index < len(self.params) else None
+        else:
+            index = self.params.index_of(_param_name(msg.param_id))
+        if index is not None:
+            self.send(self._param_value(index))
+
+    def _on_param_set(self, msg: mavlink.MAVLink_message) -> None:
+        index = self.params.set(_param_name(msg.param_id), msg.param_value, msg.param_type)
+        if index is not None:
+            self.send(self._param_value(index))
+
+    def _on_mission_request_list(self, msg: mavlink.MAVLink_message) -> None:
+        header = msg.get_header()
+        self.send(self.codec.mission_count_encode(header.srcSystem, header.srcComponent, 0, msg.mission_type))
+
+    def _on_mission_count(self, msg: mavlink.MAVLink_message) -> None:
+        header = msg.get_header()
+        self.send(
+            self.codec.mission_ack_encode(
+                header.srcSystem, header.srcComponent, M.MAV_MISSION_UNSUPPORTED, msg.mission_type
+            )
+        )
+
+    def _on_mission_clear_all(self, msg: mavlink.MAVLink_message) -> None:
+        header = msg.get_header()
+        self.send(
+            self.codec.mission_ack_encode(
+                header.srcSystem, header.srcComponent, M.MAV_MISSION_ACCEPTED, msg.mission_type
+            )
+        )
+
+    def _on_request_data_stream(self, msg: mavlink.MAVLink_message) -> None:
+        self.schedule.request_stream(
+            msg.req_stream_id, msg.req_message_rate, bool(msg.start_stop), self._now()
+        )
+
+    def _on_timesync(self, msg: mavlink.MAVLink_message) -> None:
+        if msg.tc1 == 0:
+            self.send(self.codec.timesync_encode(time.monotonic_ns(), msg.ts1))
+
+
+def _is_int(value: float) -> bool:
+    return math.isfinite(value) and float(value).is_integer()
+
+
+def _param_name(raw: bytes | str) -> str:
+    if isinstance(raw, bytes):
+        raw = raw.decode("ascii", errors="replace")
+    return raw.split("\x00", 1)[0]

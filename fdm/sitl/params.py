@@ -1,0 +1,104 @@
+"""The parameter table one vehicle serves over the MAVLink parameter protocol.
+
+Two kinds of entries: the personality's own (failsafe timeouts and actions, geofence, takeoff
+altitude, ...; their values feed the flight logic) and the attitude autopilot's gains and limits,
+read and written through to ``fdm.Fleet``'s per-vehicle ``autopilot.params``. Autopilot names are
+upper-cased and prefixed ``AP_`` (cut to MAVLink's 16 characters). Integer parameters travel in
+the float field either cast (ArduPilot) or bit-for-bit (PX4's bytewise encoding).
+"""
+
+import math
+import struct
+from collections.abc import MutableMapping
+from dataclasses import dataclass
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from fdm.sitl.personality import ParamSpec, Personality
+
+PARAM_ID_LEN = 16
+_INT_TYPES = {
+    mavlink.MAV_PARAM_TYPE_UINT8,
+    mavlink.MAV_PARAM_TYPE_INT8,
+    mavlink.MAV_PARAM_TYPE_UINT16,
+    mavlink.MAV_PARAM_TYPE_INT16,
+    mavlink.MAV_PARAM_TYPE_UINT32,
+    mavlink.MAV_PARAM_TYPE_INT32,
+}
+READ_ONLY_SUFFIX = "SYS_ID"
+
+
+@dataclass
+class _Entry:
+    name: str
+    param_type: int
+    autopilot_key: str | None  # None: a personality parameter held in ParamStore.values
+
+
+class ParamStore:
+    def __init__(
+        self, personality: Personality, sysid: int, autopilot_params: MutableMapping[str, float] | None
+    ) -> None:
+        self._bytewise = personality.param_bytewise
+        self._autopilot = autopilot_params
+        self.values: dict[str, float] = {}
+        self._entries: list[_Entry] = []
+        for spec in personality.params:
+            self._add_personality(spec, sysid)
+        if autopilot_params is not None:
+            taken = {e.name for e in self._entries}
+            for key in sorted(autopilot_params):
+                name = ("AP_" + key.upper())[:PARAM_ID_LEN]
+                if name in taken:
+                    continue
+                taken.add(name)
+                self._entries.append(_Entry(name, mavlink.MAV_PARAM_TYPE_REAL32, key))
+        self._index = {e.name: i for i, e in enumerate(self._entries)}
+
+    def _add_personality(self, spec: ParamSpec, sysid: int) -> None:
+        value = float(sysid) if spec.name.endswith(READ_ONLY_SUFFIX) else float(spec.default)
+        self.values[spec.name] = value
+        self._entries.append(_Entry(spec.name, spec.param_type, None))
+
+    def __len__(self) -> int:
+        return len(self._entries)
+
+    def index_of(self, name: str) -> int | None:
+        return self._index.get(name)
+
+    def get(self, index: int) -> tuple[str, float, int]:
+        """(name, value, type) of entry ``index``."""
+        e = self._entries[index]
+        value = self.values[e.name] if e.autopilot_key is None else float(self._autopilot[e.autopilot_key])  # type: ignore[index]
+        return e.name, value, e.param_type
+
+    def set(self, name: str, wire_value: float, wire_type: int) -> int | None:
+        """Apply a PARAM_SET; returns the entry index, or None for an unknown/read-only/invalid one."""
+        index = self._index.get(name)
+        if index is None:
+            return None
+        e = self._entries[index]
+        value = self.decode(wire_value, wire_type)
+        if not math.isfinite(value) or name.endswith(READ_ONLY_SUFFIX):
+            return index if name.endswith(READ_ONLY_SUFFIX) else None
+        if e.param_type in _INT_TYPES:
+            value = float(round(value))
+        if e.autopilot_key is None:
+            self.values[name] = value
+        else:
+            try:
+                self._autopilot[e.autopilot_key] = value  # type: ignore[index]
+            except (KeyError, ValueError, TypeError):
+                return None
+        return index
+
+    def encode(self, value: float, param_type: int) -> float:
+        """The float that goes into PARAM_VALUE.param_value."""
+        if self._bytewise and param_type in _INT_TYPES:
+            return struct.unpack("<f", struct.pack("<i", int(value)))[0]
+        return float(value)
+
+    def decode(self, wire_value: float, wire_type: int) -> float:
+        if self._bytewise and wire_type in _INT_TYPES:
+            return float(struct.unpack("<i", struct.pack("<f", wire_value))[0])
+        return float(wire_value)
