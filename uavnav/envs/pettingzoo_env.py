@@ -2,9 +2,9 @@
 
 Agents are named ``uav_0`` .. ``uav_{N-1}``. Episodes end by the time limit only, so every agent is
 *truncated* (never terminated) after ``episode_length`` steps and ``agents`` becomes empty.
-``reset(seed=s)`` starts the episode from seed ``s`` and reseeds the source of later episode seeds;
-``reset()`` without a seed draws the next episode seed from that source, so a run is reproducible
-from its first seed.
+Episode seeds come from a ``numpy.random.Generator``: ``reset(seed=s)`` reseeds it with ``s`` and
+starts an episode from its first draw, ``reset()`` starts one from its next draw, so a run is
+reproducible from its first seed.
 """
 
 from typing import Any, ClassVar
