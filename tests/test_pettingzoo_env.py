@@ -4,6 +4,8 @@ import numpy as np
 import pytest
 from pettingzoo.test import parallel_api_test
 
+from uavnav.contract import FleetContractParams, ObsActionSpec, fleet_spec
+from uavnav.envs.base import StepResult
 from uavnav.envs.particle import ParticleEnv, ParticleWorldConfig
 from uavnav.envs.pettingzoo_env import PettingZooParallelEnv
 
@@ -73,3 +75,49 @@ def test_missing_action_and_unknown_agent_are_refused() -> None:
 def test_refuses_a_batched_env() -> None:
     with pytest.raises(ValueError, match="num_worlds == 1"):
         PettingZooParallelEnv(ParticleEnv(ParticleWorldConfig(), num_worlds=2))
+
+
+class _CountingWorld:
+    """A minimal 3D MultiAgentEnv: observations are the step count; not the particle world."""
+
+    num_worlds = 1
+    num_agents = 2
+    episode_length = 5
+    step_seconds = 0.25
+
+    def __init__(self) -> None:
+        self.spec: ObsActionSpec = fleet_spec(2, FleetContractParams())
+        self.targets = np.zeros((1, 2, 3))
+        self.t = 0
+
+    def _obs(self) -> np.ndarray:
+        return np.full((1, 2, self.spec.obs_dim), self.t, dtype=np.float32)
+
+    def reset(self, seed: int) -> np.ndarray:
+        self.t = 0
+        return self._obs()
+
+    def step(self, actions: np.ndarray) -> StepResult:
+        assert actions.shape == (1, 2, 2)
+        self.t += 1
+        return StepResult(
+            obs=self._obs(),
+            rewards=np.array([[1.0, -1.0]]),
+            dones=np.array([self.t == self.episode_length]),
+            collisions=np.zeros(1, dtype=int),
+            reached=np.zeros((1, 2), dtype=bool),
+            min_separation=np.array([2.0]),
+            positions=np.zeros((1, 2, 3)),
+        )
+
+    def constraint_values(self) -> np.ndarray:
+        return np.full((1, 2, 1), -1.0)
+
+
+def test_wraps_any_single_world_env() -> None:
+    env = PettingZooParallelEnv(_CountingWorld())
+    parallel_api_test(env, num_cycles=20)
+    obs, _ = env.reset(seed=0)
+    assert obs["uav_1"].shape == (fleet_spec(2, FleetContractParams()).obs_dim,)
+    obs, rewards, *_ = env.step({"uav_0": np.zeros(2), "uav_1": np.ones(2)})
+    assert obs["uav_0"][0] == 1.0 and rewards == {"uav_0": 1.0, "uav_1": -1.0}
