@@ -1,0 +1,39 @@
+"""Fleet backends the CLI layer builds for the 3D world (only uavnav/commands may import fdm)."""
+
+from typing import Any
+
+from uavnav.errors import ConfigError
+
+
+def fleet_config_for(config: Any) -> Any:
+    """The ``fdm.FleetConfig`` matching a :class:`uavnav.envs.fleet.FleetEnvConfig`."""
+    from fdm import FdmConfigError, FleetConfig, WindConfig
+
+    try:
+        return FleetConfig(
+            airframe=config.airframe,
+            physics_hz=config.physics_hz,
+            telemetry_hz=config.telemetry_hz,
+            control_hz=config.control_hz,
+            collision_radius_m=config.collision_distance_m / 2.0,
+            sensors_enabled=config.sensors,
+            wind=WindConfig(
+                north_m_s=config.wind_north_m_s,
+                east_m_s=config.wind_east_m_s,
+                turbulence=config.turbulence,
+                turbulence_severity=config.turbulence_severity,
+            ),
+        )
+    except FdmConfigError as error:
+        raise ConfigError(f"fleet world: {error}") from None
+
+
+def make_inprocess_fleet(config: Any) -> Any:
+    """An ``fdm.Fleet`` of ``config.num_agents`` JSBSim vehicles for a ``FleetEnvConfig``."""
+    from fdm import FdmConfigError, Fleet
+
+    fleet_config = fleet_config_for(config)
+    try:
+        return Fleet(config.num_agents, fleet_config)
+    except FdmConfigError as error:
+        raise ConfigError(f"fleet world: {error}") from None
