@@ -1,17 +1,85 @@
 """``uavnav eval``: evaluate a trained model or checkpoint over test episodes"""
 
 import argparse
-
-from uavnav.errors import NotBuiltError
+import json
+from pathlib import Path
 
 NAME = "eval"
 SUMMARY = "evaluate a trained model or checkpoint over test episodes"
-DESCRIPTION = "evaluate a trained model or checkpoint over test episodes"
+DESCRIPTION = """\
+Run test episodes of a trained policy without exploration noise (with its safety layer, if it has
+one) in the world it was trained for, and report success rate, collisions per 1000 episodes, mean
+episode reward, minimum separation, safety interventions and time to target. Episodes reset with
+seeds S, S+1, ...; training never uses seeds below 2**30.
+
+examples:
+  uavnav eval --model particle-n3-safe-maddpg --episodes 1000 --seed 7
+  uavnav eval --checkpoint runs/particle-n3-maddpg-20260101-120000/model.pt --episodes 200 --json
+"""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("rest", nargs=argparse.REMAINDER, help=argparse.SUPPRESS)
+    source = parser.add_mutually_exclusive_group(required=True)
+    source.add_argument("--model", metavar="NAME", help="a shipped model (see 'uavnav models')")
+    source.add_argument(
+        "--checkpoint", metavar="PATH", type=Path, help="a checkpoint file (e.g. RUN_DIR/model.pt)"
+    )
+    parser.add_argument("--episodes", type=int, default=1000, help="test episodes (default: 1000)")
+    parser.add_argument("--seed", type=int, default=7, help="seed of the first test episode (default: 7)")
+    parser.add_argument("--worlds", type=int, default=100, help="parallel particle worlds (default: 100)")
+    parser.add_argument(
+        "--config",
+        metavar="FILE|NAME",
+        help="evaluate in the world of this training config instead of the one the model was trained in "
+        "(refused if the model was made for another world or number of agents)",
+    )
+    parser.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
 
 
 def run(args: argparse.Namespace) -> int:
-    raise NotBuiltError("'uavnav eval' is not built yet (issue 3)")
+    import torch
+
+    from uavnav.commands.train_cmd import make_env
+    from uavnav.contract import check_spec
+    from uavnav.errors import UserError
+    from uavnav.evaluation import evaluate
+    from uavnav.policy import load_model
+    from uavnav.training_config import WorldKind, load_train_config, train_config_from_mapping
+
+    torch.set_num_threads(1)
+    if args.episodes < 1:
+        raise UserError(f"--episodes: got {args.episodes}, expected an integer >= 1")
+    if args.worlds < 1:
+        raise UserError(f"--worlds: got {args.worlds}, expected an integer >= 1")
+    if args.model is not None and (args.model.endswith(".pt") or "/" in args.model):
+        raise UserError(f"--model {args.model}: expected a shipped model name; use --checkpoint for a file")
+    source = args.model if args.model is not None else str(args.checkpoint)
+    if args.checkpoint is not None and not args.checkpoint.is_file():
+        raise UserError(f"{args.checkpoint}: no such checkpoint")
+    model = load_model(source)
+    if args.config is not None:
+        config, _ = load_train_config(args.config)
+    else:
+        config = train_config_from_mapping(model.config, source=f"{source} (stored config)")
+    worlds = min(args.worlds, args.episodes) if config.world is WorldKind.PARTICLE else 1
+    env = make_env(config, worlds)
+    check_spec(model.spec, env.spec, source)
+    report = evaluate(model, env, args.episodes, args.seed)
+    if args.json:
+        print(json.dumps(report.to_json()))
+        return 0
+    time_to_target = (
+        "n/a" if report.mean_time_to_target_s is None else f"{report.mean_time_to_target_s:.2f} s"
+    )
+    print(f"model {report.model} ({report.algorithm}), {report.episodes} episodes from seed {report.seed}")
+    print(f"  success rate               {report.success_rate:.1%}")
+    print(
+        f"  collisions per 1000 eps    {report.collisions_per_1000_episodes:.1f} ({report.collisions} in all)"
+    )
+    print(f"  mean episode reward        {report.mean_episode_reward:.2f}")
+    separation = f"{report.min_separation:.3f} (episode mean {report.mean_min_separation:.3f})"
+    print(f"  min separation             {separation}")
+    print(f"  interventions per episode  {report.interventions_per_episode:.2f}")
+    print(f"  infeasible per episode     {report.infeasible_per_episode:.2f}")
+    print(f"  mean time to target        {time_to_target}")
+    return 0

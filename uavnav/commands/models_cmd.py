@@ -1,17 +1,43 @@
 """``uavnav models``: list the shipped trained models"""
 
 import argparse
-
-from uavnav.errors import NotBuiltError
+import json
 
 NAME = "models"
 SUMMARY = "list the shipped trained models"
-DESCRIPTION = "list the shipped trained models"
+DESCRIPTION = """\
+List the trained models shipped with uavnav: name, world, number of agents, algorithm and the
+training config that made each (reproduce one with 'uavnav train --config CONFIG').
+Use a name with 'uavnav eval --model NAME' or in a mission file.
+"""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("rest", nargs=argparse.REMAINDER, help=argparse.SUPPRESS)
+    parser.add_argument("--json", action="store_true", help="print a JSON list instead of a table")
 
 
 def run(args: argparse.Namespace) -> int:
-    raise NotBuiltError("'uavnav models' is not built yet (issue 3)")
+    from uavnav.policy import list_models
+
+    models = list_models()
+    if args.json:
+        rows = [
+            {
+                "name": m.name,
+                "world": m.world,
+                "num_agents": m.num_agents,
+                "algorithm": m.algorithm,
+                "config": m.config,
+            }
+            for m in models
+        ]
+        print(json.dumps(rows))
+        return 0
+    if not models:
+        print("no shipped models")
+        return 0
+    width = max(len(m.name) for m in models)
+    print(f"{'NAME':<{width}}  {'WORLD':<8}  {'N':>2}  {'ALGORITHM':<11}  CONFIG")
+    for m in models:
+        print(f"{m.name:<{width}}  {m.world:<8}  {m.num_agents:>2}  {m.algorithm:<11}  {m.config}")
+    return 0

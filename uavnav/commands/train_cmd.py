@@ -1,17 +1,100 @@
 """``uavnav train``: train MADDPG, PER-MADDPG or Safe-MADDPG from a config"""
 
 import argparse
-
-from uavnav.errors import NotBuiltError
+import datetime
+from pathlib import Path
+from typing import Any
 
 NAME = "train"
 SUMMARY = "train MADDPG, PER-MADDPG or Safe-MADDPG from a config"
-DESCRIPTION = "train MADDPG, PER-MADDPG or Safe-MADDPG from a config"
+DESCRIPTION = """\
+Train MADDPG, PER-MADDPG or Safe-MADDPG (thesis Algorithm 1) from a training config.
+
+A run directory (OUT/CONFIG-NAME-YYYYmmdd-HHMMSS) receives config.yaml (the config with every
+default filled in), metrics.csv (one row per logging interval: reward per agent, collisions,
+success, safety interventions, critic and actor loss, current and target Q), model.pt (the policy,
+usable by 'uavnav eval --checkpoint') and resume.pt. Checkpoints are written atomically; after a
+kill, '--resume RUN_DIR' continues from the last one and produces the same results as an
+uninterrupted run.
+
+examples:
+  uavnav train --config particle-n3-safe-maddpg          a shipped config by name
+  uavnav train --config configs/train/particle-n5-maddpg.yaml --out runs
+  uavnav train --resume runs/particle-n5-maddpg-20260101-120000
+"""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("rest", nargs=argparse.REMAINDER, help=argparse.SUPPRESS)
+    source = parser.add_mutually_exclusive_group(required=True)
+    source.add_argument(
+        "--config",
+        metavar="FILE|NAME",
+        help="a training config file, or the name of a shipped one (see configs/train/)",
+    )
+    source.add_argument("--resume", metavar="RUN_DIR", type=Path, help="continue a killed or stopped run")
+    parser.add_argument(
+        "--out",
+        metavar="DIR",
+        type=Path,
+        default=Path("runs"),
+        help="where new run directories go (default: runs)",
+    )
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar (e.g. in logs)")
+
+
+def make_env(config: Any, num_worlds: int) -> Any:
+    """The world a training config names, with ``num_worlds`` parallel copies."""
+    from uavnav.training_config import WorldKind
+
+    if config.world is WorldKind.PARTICLE:
+        from uavnav.envs.particle import ParticleEnv
+
+        return ParticleEnv(config.env, num_worlds)
+    from uavnav.commands.fleet_backends import make_inprocess_fleet
+    from uavnav.envs.fleet import FleetEnv
+
+    return FleetEnv(config.env, make_inprocess_fleet(config.env))
+
+
+def _config_name(path: Path) -> str:
+    """How a model records its config: ``configs/train/NAME.yaml`` for shipped ones, else the path given."""
+    from uavnav.training_config import shipped_config_path
+
+    if path.resolve() == shipped_config_path(path.stem).resolve():
+        return f"configs/train/{path.name}"
+    return str(path)
 
 
 def run(args: argparse.Namespace) -> int:
-    raise NotBuiltError("'uavnav train' is not built yet (issue 3)")
+    import torch
+
+    from uavnav.errors import UserError
+    from uavnav.marl.run_dir import CONFIG_FILE
+    from uavnav.marl.trainer import Trainer
+    from uavnav.training_config import load_train_config
+
+    torch.set_num_threads(1)  # tiny networks; thesis Table 5.3 trains with one thread
+    if args.resume is not None:
+        config_path = args.resume / CONFIG_FILE
+        if not config_path.is_file():
+            raise UserError(f"{args.resume}: not a run directory (no {CONFIG_FILE})")
+        config, _ = load_train_config(str(config_path))
+        trainer = Trainer.resume(config, lambda b: make_env(config, b), args.resume)
+    else:
+        config, path = load_train_config(args.config)
+        stamp = datetime.datetime.now(datetime.UTC).strftime("%Y%m%d-%H%M%S")
+        run_dir = args.out / f"{path.stem}-{stamp}"
+        trainer = Trainer.start(
+            config, lambda b: make_env(config, b), run_dir, config_name=_config_name(path)
+        )
+    print(f"run directory: {trainer.run_dir}")
+    summary = trainer.run(show_progress=not args.no_progress)
+    last = summary.last_row
+    print(
+        f"trained {summary.episodes} episodes in {summary.wall_time_s:.0f} s: "
+        f"success {last.get('success_rate', float('nan')):.1%}, "
+        f"{last.get('collisions_per_1000_episodes', float('nan')):.0f} collisions per 1000 episodes "
+        "(last interval); "
+        f"model {summary.run_dir / 'model.pt'}"
+    )
+    return 0

@@ -1,0 +1,107 @@
+"""``uavnav eval``: the --json schema, determinism, and one-line refusals."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+from uavnav.commands.train_cmd import make_env
+from uavnav.evaluation import evaluate
+from uavnav.marl.trainer import Trainer
+from uavnav.policy import load_model
+from uavnav.training_config import train_config_from_mapping
+
+KEYS = {
+    "success_rate": float,
+    "collisions_per_1000_episodes": float,
+    "mean_episode_reward": float,
+    "min_separation": float,
+    "interventions_per_episode": float,
+    "infeasible_per_episode": float,
+    "episodes": int,
+    "seed": int,
+}
+
+
+def uavnav(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "uavnav", *args], capture_output=True, text=True, timeout=300
+    )
+
+
+@pytest.fixture(scope="module")
+def checkpoint(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    torch.set_num_threads(1)
+    config = train_config_from_mapping(
+        {
+            "algorithm": "safe-maddpg",
+            "env": {"num_agents": 3, "episode_length": 15},
+            "num_worlds": 4,
+            "learner": {"batch_size": 32, "warmup_transitions": 64, "buffer_size": 1000, "hidden": [16, 16]},
+            "exploration": {"episodes": 8, "exploration_episodes": 8},
+            "safety": {"random_walk_episodes": 4, "updates": 10, "batch_size": 32},
+            "log_interval_episodes": 4,
+        },
+        source="test",
+    )
+    run_dir = tmp_path_factory.mktemp("run")
+    Trainer.start(config, lambda b: make_env(config, b), run_dir, "test").run()
+    return run_dir / "model.pt"
+
+
+def test_json_schema(checkpoint: Path) -> None:
+    result = uavnav("eval", "--checkpoint", str(checkpoint), "--episodes", "30", "--seed", "11", "--json")
+    assert result.returncode == 0, result.stderr
+    report = json.loads(result.stdout)
+    for key, kind in KEYS.items():
+        assert isinstance(report[key], kind), key
+    assert report["episodes"] == 30 and report["seed"] == 11
+    assert 0.0 <= report["success_rate"] <= 1.0
+    assert report["mean_time_to_target_s"] is None or report["mean_time_to_target_s"] > 0
+    assert report["algorithm"] == "safe-maddpg"
+
+
+def test_table_output(checkpoint: Path) -> None:
+    result = uavnav("eval", "--checkpoint", str(checkpoint), "--episodes", "5")
+    assert result.returncode == 0, result.stderr
+    assert "success rate" in result.stdout and "collisions per 1000" in result.stdout
+
+
+def test_same_seed_same_report_and_episode_count_is_exact(checkpoint: Path) -> None:
+    model = load_model(str(checkpoint))
+    config = train_config_from_mapping(model.config, source="test")
+    first = evaluate(model, make_env(config, 4), episodes=10, seed=3, keep_traces=True)
+    second = evaluate(model, make_env(config, 4), episodes=10, seed=3)
+    assert first.to_json() == second.to_json()
+    assert first.episodes == 10
+    assert first.best is not None and first.best.positions.shape == (15, 3, 2)
+    assert first.best.rewards.mean() >= first.worst.rewards.mean()
+
+
+def one_line_error(result: subprocess.CompletedProcess[str]) -> str:
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1, result.stderr
+    assert "Traceback" not in result.stderr
+    return lines[0]
+
+
+def test_missing_checkpoint(tmp_path: Path) -> None:
+    line = one_line_error(uavnav("eval", "--checkpoint", str(tmp_path / "absent.pt"), "--episodes", "1"))
+    assert "absent.pt" in line
+
+
+def test_unknown_model_name() -> None:
+    assert "no-such-model" in one_line_error(uavnav("eval", "--model", "no-such-model", "--episodes", "1"))
+
+
+def test_checkpoint_for_another_number_of_agents(checkpoint: Path, tmp_path: Path) -> None:
+    other = tmp_path / "n5.yaml"
+    other.write_text("algorithm: maddpg\nenv: {num_agents: 5}\n", encoding="utf-8")
+    line = one_line_error(
+        uavnav("eval", "--checkpoint", str(checkpoint), "--config", str(other), "--episodes", "1")
+    )
+    assert "3 agents" in line and "5" in line
