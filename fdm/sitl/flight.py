@@ -81,8 +81,12 @@ class Outcome(Protocol):
 
 
 class FlightLogic:
-    def __init__(self, personality: Personality, autopilot: Autopilot, params: dict[str, float]) -> None:
+    def __init__(
+        self, personality: Personality, autopilot: Autopilot, params: dict[str, float], home_height_m: float
+    ) -> None:
+        """``home_height_m``: the autopilot's altitude reading at home (its CG height at rest)."""
         self.personality = personality
+        self._home_height_m = home_height_m
         self.autopilot = autopilot
         self.params = params
         self.mode: Mode = personality.initial_mode
@@ -269,7 +273,7 @@ class FlightLogic:
             return False, "not armed"
         self.mode = mode
         self.takeoff_target_m = alt_m
-        self.autopilot.takeoff(alt_m)
+        self.autopilot.takeoff(alt_m + self._home_height_m)
         self._text(6, f"Takeoff to {alt_m:.1f} m")
         return True, ""
 

@@ -72,6 +72,7 @@ class VehicleLink:
         self._step_request = step_request
         self._splitters: dict[object, FrameSplitter] = {}
         self._snapshot: Snapshot | None = None
+        self._after_ack: list[mavlink.MAVLink_message] = []
         self._param_cursor: int | None = None  # next index of a running PARAM_REQUEST_LIST
         self._handlers: dict[int, Callable[[mavlink.MAVLink_message], None]] = {
             M.MAVLINK_MSG_ID_HEARTBEAT: self._on_heartbeat,
@@ -166,20 +167,22 @@ class VehicleLink:
     def send_heartbeat_now(self) -> None:
         self.send(self.heartbeat())
 
-    def _send_message(self, msg_id: int, s: Snapshot) -> bool:
+    def _send_message(self, msg_id: int, s: Snapshot) -> None:
+        msg = self._build_message(msg_id, s)
+        if msg is not None:
+            self.send(msg)
+
+    def _build_message(self, msg_id: int, s: Snapshot) -> mavlink.MAVLink_message | None:
         if msg_id == M.MAVLINK_MSG_ID_HEARTBEAT:
-            self.send(self.heartbeat())
-        elif msg_id == M.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
-            self.send(self._autopilot_version())
-        elif msg_id == M.MAVLINK_MSG_ID_SYS_STATUS:
-            self.send(self.telemetry.sys_status(s, prearm_ok=not self.flight.prearm_failure()))
-        elif msg_id == M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE:
-            self.send(self.telemetry.extended_sys_state(s, self._landed_state(s)))
-        elif msg_id in self.telemetry.builders:
-            self.send(self.telemetry.builders[msg_id](s))
-        else:
-            return False
-        return True
+            return self.heartbeat()
+        if msg_id == M.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
+            return self._autopilot_version()
+        if msg_id == M.MAVLINK_MSG_ID_SYS_STATUS:
+            return self.telemetry.sys_status(s, prearm_ok=not self.flight.prearm_failure())
+        if msg_id == M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE:
+            return self.telemetry.extended_sys_state(s, self._landed_state(s))
+        builder = self.telemetry.builders.get(msg_id)
+        return builder(s) if builder is not None else None
 
     def _landed_state(self, s: Snapshot) -> int:
         guidance = self.personality.guidance(self.flight.mode)
@@ -229,11 +232,14 @@ class VehicleLink:
         if command == LOCKSTEP_STEP_COMMAND:
             self._lockstep_request(msg, p)
             return
+        self._after_ack = []
         try:
             result = self._execute(command, p)
         except (ValueError, OverflowError, TypeError):  # absurd parameter values
             result = M.MAV_RESULT_DENIED
         self._ack(msg, command, result)
+        for reply in self._after_ack:  # requested messages follow their ACK, as ArduPilot sends them
+            self.send(reply)
 
     def _execute(self, command: int, p: tuple[float, ...]) -> int:
         f = self.flight
@@ -283,24 +289,19 @@ class VehicleLink:
     def _request_message(self, msg_id: float) -> int:
         if not _is_int(msg_id) or self._snapshot is None:
             return M.MAV_RESULT_DENIED
-        msg_id = int(msg_id)
-        if msg_id == M.MAVLINK_MSG_ID_MESSAGE_INTERVAL:
-            return M.MAV_RESULT_DENIED
-        if msg_id == M.MAVLINK_MSG_ID_PARAM_VALUE:
-            return M.MAV_RESULT_DENIED
-        return (
-            M.MAV_RESULT_ACCEPTED if self._send_message(msg_id, self._snapshot) else M.MAV_RESULT_UNSUPPORTED
-        )
+        reply = self._build_message(int(msg_id), self._snapshot)
+        if reply is None:
+            return M.MAV_RESULT_UNSUPPORTED
+        self._after_ack.append(reply)
+        return M.MAV_RESULT_ACCEPTED
 
     def _message_interval(self, msg_id: float) -> int:
         if not _is_int(msg_id):
             return M.MAV_RESULT_DENIED
         msg_id = int(msg_id)
-        if msg_id not in STREAMED:
-            self.send(self.codec.message_interval_encode(msg_id, 0))
-            return M.MAV_RESULT_ACCEPTED
         interval = self.schedule.interval_s(msg_id)
-        self.send(self.codec.message_interval_encode(msg_id, -1 if interval is None else int(interval * 1e6)))
+        interval_us = 0 if msg_id not in STREAMED else -1 if interval is None else int(interval * 1e6)
+        self._after_ack.append(self.codec.message_interval_encode(msg_id, interval_us))
         return M.MAV_RESULT_ACCEPTED
 
     def _lockstep_request(self, msg: mavlink.MAVLink_message, p: tuple[float, ...]) -> None:

@@ -123,7 +123,7 @@ class SitlFleet:
         sysid = i + 1
         autopilot = self.fleet.vehicles[i].autopilot
         params = ParamStore(personality, sysid, autopilot.params)
-        flight = FlightLogic(personality, autopilot, params.values)
+        flight = FlightLogic(personality, autopilot, params.values, float(-self._home_ned[i, 2]))
         telemetry = TelemetryBuilder(mavlink.MAVLink(None), self.home, self._home_ned[i])
         holder: list[Transport] = []
         link = VehicleLink(
@@ -225,7 +225,7 @@ class SitlFleet:
             rel = truth.pos_ned[i] - self._home_ned[i]
             view = VehicleView(
                 time_s=truth.time_s,
-                height_m=float(-truth.pos_ned[i, 2]),
+                height_m=float(self._home_ned[i, 2] - truth.pos_ned[i, 2]),
                 horizontal_from_home_m=float(np.hypot(rel[0], rel[1])),
                 yaw_rad=float(truth.euler_rad[i, 2]),
                 sensors_ok=snapshot.sensors_ok,
