@@ -186,6 +186,7 @@ class ParticleEnv:
         return self._observations()
 
     def step(self, actions: np.ndarray) -> StepResult:
+        """Advance every world by one policy step; ``actions`` (B, N, 2) are clipped to [-1, 1]."""
         if self._t >= self._config.episode_length:
             raise RuntimeError("ParticleEnv.step() before reset() or after the episode ended")
         if np.shape(actions) != self._pos.shape:
@@ -229,6 +230,7 @@ class ParticleEnv:
         )
 
     def constraint_values(self) -> np.ndarray:
+        """``safety_distance - |p_j - p_i|`` (B, N, N - 1), safe when <= 0 (the safety layer's c)."""
         return separation_constraints(self._pos, self._config.safety_distance)
 
     def _integrate(self, actions: np.ndarray) -> None:
@@ -243,7 +245,7 @@ class ParticleEnv:
         scratch *= cfg.acceleration * cfg.dt
         vel *= 1.0 - cfg.damping
         vel += scratch
-        speed = np.sqrt(np.einsum("...i,...i->...", vel, vel))
+        speed = _norm(vel)
         np.maximum(speed, cfg.max_speed, out=speed)
         np.divide(cfg.max_speed, speed, out=speed)  # the speed cap's scale factor, <= 1
         vel *= speed[..., None]
