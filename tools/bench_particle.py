@@ -48,16 +48,15 @@ def _rate(run_steps: Callable[[int], None], seconds: float) -> float:
     return steps / elapsed
 
 
-def _mpe2_stepper(num_agents: int, seed: int) -> Callable[[int], None]:
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        from mpe2 import simple_spread_v4
-
-    env = simple_spread_v4.parallel_env(N=num_agents, max_cycles=EPISODE_LENGTH, continuous_actions=True)
+def _pettingzoo_stepper(env: Any, seed: int, low: float) -> Callable[[int], None]:
+    """Steps of a PettingZoo ParallelEnv with random actions in [low, 1], resetting after each episode."""
     env.reset(seed=seed)
     rng = np.random.default_rng(seed)
     pool = [
-        {agent: rng.random(env.action_space(agent).shape, dtype=np.float32) for agent in env.possible_agents}
+        {
+            agent: rng.uniform(low, 1.0, size=env.action_space(agent).shape).astype(np.float32)
+            for agent in env.possible_agents
+        }
         for _ in range(ACTION_POOL)
     ]
     counter = [0]
@@ -70,6 +69,16 @@ def _mpe2_stepper(num_agents: int, seed: int) -> Callable[[int], None]:
             counter[0] += 1
 
     return run
+
+
+def _mpe2_stepper(num_agents: int, seed: int) -> Callable[[int], None]:
+    """mpe2's simple_spread; a continuous action is 5 values in [0, 1] (no-op and four thrusts)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        from mpe2 import simple_spread_v4
+
+    env = simple_spread_v4.parallel_env(N=num_agents, max_cycles=EPISODE_LENGTH, continuous_actions=True)
+    return _pettingzoo_stepper(env, seed, low=0.0)
 
 
 def _particle_stepper(num_agents: int, num_worlds: int, seed: int) -> Callable[[int], None]:
@@ -92,23 +101,7 @@ def _particle_stepper(num_agents: int, num_worlds: int, seed: int) -> Callable[[
 
 def _wrapped_particle_stepper(num_agents: int, seed: int) -> Callable[[int], None]:
     config = ParticleWorldConfig(num_agents=num_agents, episode_length=EPISODE_LENGTH)
-    env = PettingZooParallelEnv(ParticleEnv(config), seed=seed)
-    env.reset(seed=seed)
-    rng = np.random.default_rng(seed)
-    pool = [
-        {agent: rng.uniform(-1, 1, size=2).astype(np.float32) for agent in env.possible_agents}
-        for _ in range(ACTION_POOL)
-    ]
-    counter = [0]
-
-    def run(k: int) -> None:
-        for _ in range(k):
-            if not env.agents:
-                env.reset()
-            env.step(pool[counter[0] % ACTION_POOL])
-            counter[0] += 1
-
-    return run
+    return _pettingzoo_stepper(PettingZooParallelEnv(ParticleEnv(config), seed=seed), seed, low=-1.0)
 
 
 class _PlainMaddpg:
