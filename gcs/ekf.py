@@ -61,6 +61,7 @@ class PositionEkf:
         self.accepted = 0
         self.rejected = 0
         self._rejections_in_a_row = 0
+        self.accepted_in_a_row = 0
 
     @property
     def pos_ned(self) -> np.ndarray:
@@ -86,6 +87,7 @@ class PositionEkf:
         )
         self.initialised = True
         self._rejections_in_a_row = 0
+        self.accepted_in_a_row = 0
 
     def predict(self, dt_s: float, specific_force_body: np.ndarray | None, rotation_nb: np.ndarray) -> None:
         """Advance by ``dt_s`` with the accelerometer's specific force (m/s², body axes), or with
@@ -162,9 +164,11 @@ class PositionEkf:
             if counted:
                 self.rejected += 1
                 self._rejections_in_a_row += 1
+                self.accepted_in_a_row = 0
             return False
         ekf.update(z, HJacobian=lambda _x: H, Hx=lambda x: H @ x, R=R)
         if counted:
             self.accepted += 1
+            self.accepted_in_a_row += 1
             self._rejections_in_a_row = 0
         return True

@@ -85,6 +85,11 @@ class VehicleEstimator:
         with self._lock:
             return self._truth
 
+    def settled(self) -> bool:
+        """A valid estimate whose last GPS fixes all passed the innovation gate."""
+        with self._lock:
+            return self._ekf.initialised and self._have_attitude and self._ekf.accepted_in_a_row >= 5
+
     @property
     def gps_rejected(self) -> int:
         return self._ekf.rejected
@@ -121,7 +126,7 @@ class VehicleEstimator:
         self._predict(msg.time_boot_ms * 1e-3, accel)
 
     def _on_gps(self, msg: Message) -> None:
-        if msg.fix_type < 3:
+        if msg.fix_type < 3 or (msg.lat == 0 and msg.lon == 0):  # (0, 0): a receiver with no real fix
             return
         pos = self._origin.to_ned(msg.lat * 1e-7, msg.lon * 1e-7, msg.alt * 1e-3)
         vel_ne = None

@@ -15,7 +15,7 @@ from uavnav.backend import AttitudeSetpoints
 
 KP_PER_S2 = 1.2
 KD_PER_S = 1.8
-MAX_TILT_RAD = math.radians(10.0)
+MAX_TILT_RAD = math.radians(15.0)
 ALT_GAIN_PER_S = 1.5
 MAX_CLIMB_M_S = 1.0
 

@@ -75,7 +75,8 @@ def fly_mission(
             fleet = _start_fleet(mission, sitl_indices, sitl_config, out_dir)
             for i, endpoint in zip(sitl_indices, fleet.wait_ready(60.0), strict=True):
                 urls[i], system_ids[i] = endpoint.url, endpoint.system_id
-        run_speedup = sitl_config.speedup if sitl_indices else 1.0
+        # an explicit --speedup also applies to vehicles started elsewhere (an external SITL)
+        run_speedup = speedup if speedup is not None else (sitl_config.speedup if sitl_indices else 1.0)
         clock = MissionClock(run_speedup)
         vehicles = [
             Vehicle(

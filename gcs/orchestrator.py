@@ -174,10 +174,12 @@ class Orchestrator:
         self._detect_lost_links()
         estimates = [v.estimator.estimate() for v in self.vehicles]
         for i, (vehicle, estimate) in enumerate(zip(self.vehicles, estimates, strict=True)):
+            vehicle.estimator.scoring = vehicle.phase.airborne
             if estimate.valid:
                 vehicle.last_estimate = estimate
                 self._last_pos[i] = estimate.pos_ned
         pos = self._last_pos.copy()
+        valid = np.array([e.valid for e in estimates])
         vel = np.array([e.vel_ned if e.valid else np.zeros(3) for e in estimates])
         euler = np.array([e.euler_rad for e in estimates])
         rates = np.array([e.rates_body for e in estimates])
@@ -222,9 +224,9 @@ class Orchestrator:
                 FlightTick(
                     now,
                     tuple(v.phase for v in self.vehicles),
-                    pos,
-                    vel,
-                    euler[:, 2].copy(),
+                    np.where(valid[:, None], pos, np.nan),
+                    np.where(valid[:, None], vel, np.nan),
+                    np.where(valid, euler[:, 2], np.nan),
                     truth,
                     setpoints,
                     thrust,
@@ -299,11 +301,18 @@ class Orchestrator:
                 and vehicle.index not in self._end_started
             ):
                 self._end_started.add(vehicle.index)
+                vehicle.target_error_at_end_m = self._target_error(vehicle)
                 if self.mission.end_action is EndAction.LAND:
                     vehicle.phase = Phase.LANDING
                     vehicle.start(vehicle.land_and_disarm)
                 else:
                     vehicle.start(vehicle.switch_to_hold)
+
+    def _target_error(self, vehicle: Vehicle) -> float:
+        """3D distance to the target when the hover ends: truth if the vehicle reports it."""
+        truth = vehicle.estimator.truth()
+        pos = truth.pos_ned if truth is not None else self._last_pos[vehicle.index]
+        return float(np.linalg.norm(pos - self.targets[vehicle.index]))
 
     def _detect_lost_links(self) -> None:
         limit = self.mission.timeouts.link_lost_s

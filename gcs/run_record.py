@@ -67,7 +67,8 @@ def vehicle_summary(vehicle: Vehicle, result: MissionResult) -> dict[str, Any]:
         if truth is not None
         else (vehicle.last_estimate.pos_ned if vehicle.last_estimate else None)
     )
-    final_distance = None if final is None else float(np.linalg.norm(final - vehicle.target_ned))
+    final_distance = None if final is None else float(np.linalg.norm(final[:2] - vehicle.target_ned[:2]))
+    end_error = vehicle.target_error_at_end_m
     rmse = vehicle.estimator.horizontal_rmse_m()
     separation = float(result.min_separation_m[vehicle.index])
     return {
@@ -77,7 +78,8 @@ def vehicle_summary(vehicle: Vehicle, result: MissionResult) -> dict[str, Any]:
         "time_to_target_s": None if vehicle.time_to_target_s is None else round(vehicle.time_to_target_s, 2),
         "min_separation_m": round(separation, 3) if math.isfinite(separation) else None,
         "ekf_horizontal_rmse_m": None if rmse is None else round(rmse, 4),
-        "final_distance_to_target_m": None if final_distance is None else round(final_distance, 3),
+        "distance_to_target_after_hover_m": None if end_error is None else round(end_error, 3),
+        "final_horizontal_distance_to_target_m": None if final_distance is None else round(final_distance, 3),
         "final_phase": vehicle.phase.value,
         "failure": vehicle.failure,
         "autopilot": None if vehicle.conventions is None else vehicle.conventions.autopilot.value,

@@ -106,6 +106,7 @@ class Vehicle:
         self.ascent_started_s: float | None = None
         self.hover_started_s: float | None = None
         self.fence_violated = False
+        self.target_error_at_end_m: float | None = None
         self.stream_fallbacks: list[str] = []
         self._worker: threading.Thread | None = None
 
@@ -149,17 +150,38 @@ class Vehicle:
         self.set_phase(Phase.WAITING_HEALTHY)
         self.stream_fallbacks = self.link.request_streams(TELEMETRY_RATES_HZ)
         self._read_conventions_params()
-        self._wait_until(lambda: self.estimator.estimate().valid, t.healthy_s, "a valid position estimate")
+        self._wait_until(self.healthy, t.healthy_s, "settled position estimate and passed pre-arm checks")
         if self.conventions.needs_setpoint_prestream:
             self.set_phase(Phase.PRESTREAM)
             self.clock.sleep(self.conventions.prestream_s)
         self.set_phase(Phase.ARMING)
         self.set_mode_checked(self.conventions.attitude_mode.name)
-        self.link.command_long(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+        self._arm(deadline=self.clock.now() + t.healthy_s)
         self._wait_until(self.is_armed, t.command_ack_s * (t.command_retries + 1), "the armed flag")
         estimate = self.estimator.estimate()
         self.hold_ned = estimate.pos_ned.copy()
         self.set_phase(Phase.ASCENDING)
+
+    def healthy(self) -> bool:
+        """The EKF has settled and, where SYS_STATUS reports it, the pre-arm check passes."""
+        if not self.estimator.settled():
+            return False
+        status = self.link.latest("SYS_STATUS")
+        prearm = mavlink.MAV_SYS_STATUS_PREARM_CHECK
+        if status is not None and status.onboard_control_sensors_present & prearm:
+            return bool(status.onboard_control_sensors_health & prearm)
+        return True
+
+    def _arm(self, deadline: float) -> None:
+        """Arm; a refusal (pre-arm checks still settling) is retried until ``deadline``."""
+        while True:
+            try:
+                self.link.command_long(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+                return
+            except CommandError as exc:
+                if "refused" not in exc.reason or self.clock.now() > deadline:
+                    raise
+            self.clock.sleep(0.5)
 
     def _read_conventions_params(self) -> None:
         conventions = self.conventions
@@ -175,13 +197,15 @@ class Vehicle:
             if hover and 0.05 < hover < 0.95:
                 conventions.hover_thrust = hover
 
-    def set_mode_checked(self, mode_name: str) -> None:
+    def set_mode_checked(self, mode_name: str, done: Callable[[], bool] | None = None) -> None:
+        """DO_SET_MODE, then wait until the HEARTBEAT shows the mode (or ``done`` holds, for a
+        mode the vehicle may already have left, as PX4 leaves AUTO.LAND on touchdown)."""
         assert self.conventions is not None
         c = self.conventions
         mode = {m.name: m for m in (c.attitude_mode, c.land_mode, c.hold_mode)}[mode_name]
         self.link.command_long(mavlink.MAV_CMD_DO_SET_MODE, *mode.params)
         self._wait_until(
-            lambda: self._custom_mode() == mode.custom_mode,
+            lambda: self._custom_mode() == mode.custom_mode or (done is not None and done()),
             self.timeouts.command_ack_s * (self.timeouts.command_retries + 1),
             f"mode {mode.name} in HEARTBEAT",
         )
@@ -190,7 +214,7 @@ class Vehicle:
         """LAND mode, wait on the ground, disarm if the autopilot has not (worker thread)."""
         assert self.conventions is not None
         self.phase = Phase.LANDING
-        self.set_mode_checked(self.conventions.land_mode.name)
+        self.set_mode_checked(self.conventions.land_mode.name, done=self.is_on_ground)
         self._wait_until(self.is_on_ground, self.timeouts.land_s, "touchdown")
         if self.is_armed():
             self.link.command_long(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0)
