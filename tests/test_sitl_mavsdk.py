@@ -5,14 +5,13 @@ import socket
 import time
 from collections.abc import Callable
 
+import mavsdk
 import pytest
+from mavsdk.plugins.action import Action
+from mavsdk.plugins.offboard import Attitude, Offboard
+from mavsdk.plugins.telemetry import FlightMode, LandedState, Telemetry
 
 from fdm.sitl.server import SitlConfig, SitlFleet
-
-mavsdk = pytest.importorskip("mavsdk")
-from mavsdk.plugins.action import Action  # noqa: E402
-from mavsdk.plugins.offboard import Attitude, Offboard  # noqa: E402
-from mavsdk.plugins.telemetry import FlightMode, LandedState, Telemetry  # noqa: E402
 
 
 def free_udp_base(count: int) -> int:

@@ -2,8 +2,9 @@
 
 pymavlink is the codec (``MAVLink.decode`` checks CRC and unpacks the payload); framing and the
 bookkeeping are ours so that every kind of bad input lands in its own counter and none of it can
-raise out of the endpoint. On a bad CRC only the start byte is dropped and the scan resumes, so a
-truncated frame followed by a good one costs the truncated one only.
+raise out of the endpoint. On a bad CRC (or an unknown message id, whose CRC cannot be checked) only the
+start byte is dropped and the scan resumes, so a truncated frame followed by a good one costs the
+truncated one only.
 """
 
 from dataclasses import dataclass, field
@@ -80,10 +81,13 @@ class FrameSplitter:
                 self._counters.bad_crc += 1
                 pos += 1
                 continue
-            pos += size
             if isinstance(msg, mavlink.MAVLink_unknown):
+                # without the id's CRC seed the frame cannot be verified: it may as well be a
+                # truncated frame running into the next one, so only its start byte is dropped
                 self._counters.unknown_id += 1
+                pos += 1
                 continue
+            pos += size
             self._counters.frames += 1
             out.append(msg)
         del buf[:pos]

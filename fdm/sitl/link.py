@@ -61,7 +61,7 @@ class VehicleLink:
         self.params = params
         self.counters = LinkCounters()
         self.codec = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=COMPONENT_ID)
-        self.codec.robust_parsing = True
+        self._decoder = mavlink.MAVLink(None)  # never holds the key: signatures are checked here, per verdict
         if signing_key is not None:
             sign_outgoing(self.codec, signing_key)
         self.telemetry = telemetry
@@ -98,7 +98,7 @@ class VehicleLink:
         if splitter is None:
             if len(self._splitters) > 64:
                 self._splitters.clear()
-            splitter = self._splitters[peer] = FrameSplitter(self.codec, self.counters)
+            splitter = self._splitters[peer] = FrameSplitter(self._decoder, self.counters)
         try:
             frames = splitter.feed(data)
         except Exception:  # defensive: framing must never take the vehicle down

@@ -193,10 +193,8 @@ class SitlFleet:
             while due - done >= period:
                 if due - done >= 2 * period:
                     self.late_ticks += period
-                self.fleet.advance(period)
+                self._advance_ticks(period)
                 done += period
-                self.ticks_run += period
-                self._after_period()
             next_wall = t0 + (done + period) * dt / speedup
             self._poll(max(0.0, next_wall - time.perf_counter()))
 
@@ -258,6 +256,23 @@ class SitlFleet:
             sensors_ok=not bool(truth.crashed[i]),
         )
 
+    def advance_periods(self, count: int) -> None:
+        """Run ``count`` telemetry periods now, in the caller's thread (only while not started)."""
+        if self._thread is not None:
+            raise RuntimeError("advance_periods is for a SitlFleet that is not running its own loop")
+        for _ in range(count):
+            self._advance_ticks(self._period_ticks)
+
+    def _advance_ticks(self, ticks: int) -> None:
+        remaining = ticks
+        while remaining > 0:
+            chunk = min(remaining, self._period_ticks - self.ticks_run % self._period_ticks)
+            self.fleet.advance(chunk)
+            self.ticks_run += chunk
+            remaining -= chunk
+            if self.ticks_run % self._period_ticks == 0:
+                self._after_period()
+
     # ---- lockstep -----------------------------------------------------------------------------
 
     def _on_step_request(self, step: int, ticks: int, link: VehicleLink) -> None:
@@ -273,14 +288,7 @@ class SitlFleet:
         if len(self._pending) < len(self.links):
             return
         self._pending.clear()
-        remaining = ticks
-        while remaining > 0:
-            chunk = min(remaining, self._period_ticks - self.ticks_run % self._period_ticks)
-            self.fleet.advance(chunk)
-            self.ticks_run += chunk
-            remaining -= chunk
-            if self.ticks_run % self._period_ticks == 0:
-                self._after_period()
+        self._advance_ticks(ticks)
         self.lockstep_step = step
         for other in self.links:
             other.ack_step(step, mavlink.MAV_RESULT_ACCEPTED)
