@@ -44,7 +44,7 @@ class LocalSitl:
         seed: int,
         spawn_ne_m: np.ndarray | None,
         log_path: Path,
-        extra_args: tuple[str, ...] = (),
+        endpoint: str | None = None,
     ) -> None:
         self.num_vehicles = num_vehicles
         self.log_path = log_path
@@ -56,8 +56,9 @@ class LocalSitl:
             "--speedup", f"{speedup:g}",
             "--home", ",".join(f"{v:.7f}" for v in home),
             "--seed", str(seed),
-            *extra_args,
         ]  # fmt: skip
+        if endpoint is not None:
+            args += ["--endpoint", endpoint]
         if spawn_ne_m is not None:
             handle, name = tempfile.mkstemp(prefix="uavnav-spawn-", suffix=".yaml")
             os.close(handle)

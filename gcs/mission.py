@@ -116,6 +116,7 @@ class SitlConfig:
     personality: Personality = Personality.ARDUPILOT
     speedup: float = setting(1.0, gt=0.0)
     seed: int = 0
+    endpoint: str | None = None  # vehicle 0's side, as `uavnav sitl --endpoint`; None: the SITL default
 
 
 @dataclasses.dataclass(frozen=True)

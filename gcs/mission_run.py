@@ -94,7 +94,7 @@ def fly_mission(
             for i, v in enumerate(mission.vehicles)
         ]
         names = [v.name for v in mission.vehicles]
-        recorder = FlightRecorder(out_dir / "flight.csv", names)
+        recorder = FlightRecorder(out_dir, mission.targets_ned())
         orchestrator = Orchestrator(
             mission,
             vehicles,
@@ -144,4 +144,5 @@ def _start_fleet(mission: MissionConfig, indices: list[int], config: SitlConfig,
         seed=config.seed,
         spawn_ne_m=spawn_ne,
         log_path=out_dir / "sitl.log",
+        endpoint=config.endpoint,
     )

@@ -42,13 +42,17 @@ class FlightTick:
 
     time_s: float
     phases: tuple[Phase, ...]
-    est_pos_ned: np.ndarray  # (N, 3)
-    est_vel_ned: np.ndarray
-    est_yaw_rad: np.ndarray  # (N,)
+    est_pos_ned: np.ndarray  # (N, 3), NaN before the EKF has a fix
+    est_vel_ned: np.ndarray  # (N, 3)
+    euler_rad: np.ndarray  # (N, 3) the vehicle's own attitude estimate
+    rates_body: np.ndarray  # (N, 3)
     true_pos_ned: np.ndarray  # (N, 3), NaN without SIM_STATE
+    true_vel_ned: np.ndarray  # (N, 3)
+    true_euler_rad: np.ndarray  # (N, 3)
     setpoints: np.ndarray  # (N, 4) roll, pitch, yaw rate, climb rate; NaN when none was sent
     thrust: np.ndarray  # (N,)
     intervened: np.ndarray  # (N,) bool
+    reached: np.ndarray  # (N,) bool
 
 
 @dataclasses.dataclass
@@ -215,22 +219,24 @@ class Orchestrator:
                 thrust[i] = self._send_setpoint(vehicle, setpoints[i], euler[i], vel[i])
         self._monitor(pos)
         if self.on_tick is not None:
-            truth = np.full((n, 3), np.nan)
+            truth = np.full((3, n, 3), np.nan)
             for i, vehicle in enumerate(self.vehicles):
                 t = vehicle.estimator.truth()
                 if t is not None:
-                    truth[i] = t.pos_ned
+                    truth[:, i] = (t.pos_ned, t.vel_ned, t.euler_rad)
             self.on_tick(
                 FlightTick(
                     now,
                     tuple(v.phase for v in self.vehicles),
                     np.where(valid[:, None], pos, np.nan),
                     np.where(valid[:, None], vel, np.nan),
-                    np.where(valid, euler[:, 2], np.nan),
-                    truth,
+                    euler,
+                    rates,
+                    *truth,
                     setpoints,
                     thrust,
                     intervened,
+                    np.array([v.reached for v in self.vehicles]),
                 )
             )
 

@@ -1,11 +1,8 @@
-"""The run directory a mission leaves: flight CSV, summary.json, trajectory PNG (tlogs come from
-the links). Written so a person can read what happened without the GCS.
-
-flight.csv has one row per vehicle per control tick: the EKF estimate, the truth where SIM_STATE
-gave it (empty otherwise) and the setpoint sent (empty when none was).
+"""The run directory a mission leaves: flight CSVs, summary.json, trajectory PNG (the .tlogs come
+from the links). Written so a person can read what happened without the GCS; ``uavnav plot DIR``
+draws the flight log's own figures.
 """
 
-import csv
 import json
 import math
 from pathlib import Path
@@ -16,48 +13,51 @@ import numpy as np
 from gcs.orchestrator import FlightTick, MissionResult
 from gcs.vehicle import Vehicle
 from uavnav.atomic import write_text_atomically
+from uavnav.backend import AttitudeSetpoints
+from uavnav.flight_log import FLIGHT_CSV, FlightLogWriter
 
-FLIGHT_COLUMNS = (
-    "time_s", "vehicle", "phase",
-    "est_north_m", "est_east_m", "est_down_m", "est_vn_m_s", "est_ve_m_s", "est_vd_m_s", "est_yaw_rad",
-    "true_north_m", "true_east_m", "true_down_m",
-    "sp_roll_rad", "sp_pitch_rad", "sp_yaw_rate_rad_s", "sp_climb_rate_m_s", "sp_thrust", "safety_intervened",
-)  # fmt: skip
-
-
-def _cell(value: float) -> str:
-    return "" if value is None or (isinstance(value, float) and math.isnan(value)) else f"{value:.4f}"
+TRUTH_CSV = "flight_truth.csv"
 
 
 class FlightRecorder:
-    """Collects ticks (for the plot) and streams them to flight.csv."""
+    """Streams every control tick to flight.csv (EKF estimates, the setpoints sent, targets) and
+    flight_truth.csv (SIM_STATE truth), both in the :mod:`uavnav.flight_log` format, and keeps
+    the positions for the trajectory plot."""
 
-    def __init__(self, path: Path, names: list[str]) -> None:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        self.path = path
-        self.names = names
-        self._file = path.open("w", newline="", encoding="utf-8")
-        self._writer = csv.writer(self._file)
-        self._writer.writerow(FLIGHT_COLUMNS)
+    def __init__(self, out_dir: Path, targets_ned: np.ndarray) -> None:
+        self.targets_ned = targets_ned
+        self._estimate = FlightLogWriter(out_dir / FLIGHT_CSV)
+        self._truth = FlightLogWriter(out_dir / TRUTH_CSV)
         self.est: list[np.ndarray] = []
         self.truth: list[np.ndarray] = []
 
     def __call__(self, tick: FlightTick) -> None:
         self.est.append(tick.est_pos_ned.copy())
         self.truth.append(tick.true_pos_ned.copy())
-        for i, name in enumerate(self.names):
-            self._writer.writerow(
-                [f"{tick.time_s:.3f}", name, tick.phases[i].value]
-                + [_cell(float(v)) for v in tick.est_pos_ned[i]]
-                + [_cell(float(v)) for v in tick.est_vel_ned[i]]
-                + [_cell(float(tick.est_yaw_rad[i]))]
-                + [_cell(float(v)) for v in tick.true_pos_ned[i]]
-                + [_cell(float(v)) for v in tick.setpoints[i]]
-                + [_cell(float(tick.thrust[i])), int(bool(tick.intervened[i]))]
+        sp = tick.setpoints
+        self._estimate.write(
+            tick.time_s,
+            tick.est_pos_ned,
+            vel_ned=tick.est_vel_ned,
+            euler_rad=tick.euler_rad,
+            rates_body=tick.rates_body,
+            setpoints=AttitudeSetpoints(sp[:, 0], sp[:, 1], sp[:, 2], sp[:, 3]),
+            targets_ned=self.targets_ned,
+            reached=tick.reached,
+        )
+        if np.isfinite(tick.true_pos_ned).any():
+            self._truth.write(
+                tick.time_s,
+                tick.true_pos_ned,
+                vel_ned=tick.true_vel_ned,
+                euler_rad=tick.true_euler_rad,
+                targets_ned=self.targets_ned,
+                reached=tick.reached,
             )
 
     def close(self) -> None:
-        self._file.close()
+        self._estimate.close()
+        self._truth.close()
 
 
 def vehicle_summary(vehicle: Vehicle, result: MissionResult) -> dict[str, Any]:
