@@ -1,4 +1,12 @@
-"""Inter-vehicle contacts and crash rules, vectorised over the fleet (numpy, no pair loops)."""
+"""Inter-vehicle contacts (numpy over pairs) and the crash rules (one vehicle, scalar math).
+
+The crash rules run per vehicle in plain Python on purpose: for fleets of a few to ten vehicles
+at the telemetry rate, a dozen float operations cost less than the per-call overhead of the same
+operations as numpy ufuncs on tiny arrays (``tools/bench_fleet.py``).
+"""
+
+import dataclasses
+import math
 
 import numpy as np
 
@@ -12,37 +20,30 @@ def pair_contacts(pos_ned: np.ndarray, contact_distance_m: float) -> np.ndarray:
 
 
 def new_contact_pairs(previous: np.ndarray, current: np.ndarray) -> int:
-    """Pairs (i < j) touching now that did not touch at the previous check."""
-    return int(np.sum(np.triu(current & ~previous, k=1)))
+    """Pairs touching now that did not touch at the previous check (both matrices symmetric)."""
+    return int(np.count_nonzero(current & ~previous)) // 2
 
 
-def tilt_rad(euler_rad: np.ndarray) -> np.ndarray:
-    """Angle (N,) between the body z axis and the vertical."""
-    cos_tilt = np.cos(euler_rad[:, 0]) * np.cos(euler_rad[:, 1])
-    return np.arccos(np.clip(cos_tilt, -1.0, 1.0))
+@dataclasses.dataclass(frozen=True)
+class CrashRules:
+    """When a vehicle counts as crashed (see :meth:`crashed`)."""
 
+    rest_height_m: float
+    crash_speed_m_s: float
+    crash_tilt_rad: float
+    flip_tilt_rad: float
+    geofence_m: float
 
-def crash_flags(
-    altitude_m: np.ndarray,
-    previous_descent_m_s: np.ndarray,
-    tilt: np.ndarray,
-    horizontal_range_m: np.ndarray,
-    *,
-    rest_height_m: float,
-    crash_speed_m_s: float,
-    crash_tilt_rad: float,
-    flip_tilt_rad: float,
-    geofence_m: float,
-) -> np.ndarray:
-    """Which vehicles (N,) crashed since the last check.
-
-    A ground strike is touching the ground faster than ``crash_speed_m_s`` (vertical speed at the
-    previous check, since the contact stops the vehicle), or near the ground tilted past
-    ``crash_tilt_rad`` (tipped over, props in the ground); a flip is tilting past
-    ``flip_tilt_rad`` anywhere; a lost vehicle has left the geofence.
-    """
-    on_ground = altitude_m < rest_height_m + 0.02
-    near_ground = altitude_m < rest_height_m + 0.15
-    strike = on_ground & (previous_descent_m_s > crash_speed_m_s)
-    tipped = near_ground & (tilt > crash_tilt_rad)
-    return strike | tipped | (tilt > flip_tilt_rad) | (horizontal_range_m > geofence_m)
+    def crashed(
+        self, altitude_m: float, previous_descent_m_s: float, cos_tilt: float, range_sq_m2: float
+    ) -> bool:
+        """A ground strike is touching the ground faster than ``crash_speed_m_s`` (the vertical
+        speed at the previous check, since the contact stops the vehicle), or near the ground
+        tilted past ``crash_tilt_rad`` (tipped over, props in the ground); a flip is tilting past
+        ``flip_tilt_rad`` anywhere; a lost vehicle has left the geofence (``range_sq_m2`` is the
+        squared horizontal distance from home). ``cos_tilt`` is cos(roll) cos(pitch)."""
+        if altitude_m < self.rest_height_m + 0.02 and previous_descent_m_s > self.crash_speed_m_s:
+            return True
+        if altitude_m < self.rest_height_m + 0.15 and cos_tilt < math.cos(self.crash_tilt_rad):
+            return True
+        return cos_tilt < math.cos(self.flip_tilt_rad) or range_sq_m2 > self.geofence_m**2

@@ -33,8 +33,8 @@ class WindConfig:
 @dataclasses.dataclass(frozen=True)
 class FleetConfig:
     airframe: str = "mavic"
-    physics_hz: float = 400.0
-    telemetry_hz: float = 50.0
+    physics_hz: float = 200.0
+    telemetry_hz: float = 20.0
     control_hz: float = 10.0
     home_lat_deg: float = 47.397742
     home_lon_deg: float = 8.545594

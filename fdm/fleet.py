@@ -5,7 +5,8 @@ It satisfies ``uavnav.backend.FleetBackend`` structurally (``num_vehicles``, ``c
 (``physics_dt_s``, ``advance``, ``truth``, ``sensors``, ``home``, ``vehicles[i].autopilot``).
 
 Timing: physics (and the autopilot, inside JSBSim's FCS) at ``physics_hz``; collisions, crash
-rules, the autopilot mode machine, IMU/baro/heading at ``telemetry_hz``; GPS at ``gps_hz``. The
+rules and the autopilot mode machine at ``telemetry_hz``; GPS fixes at ``gps_hz``; IMU, baro and
+heading whenever :meth:`Fleet.sensors` is called. The
 vehicles do not interact physically, so between two telemetry ticks each JSBSim instance is run
 on its own for the whole interval (lockstep at telemetry granularity); the Python cost per
 physics tick is one ``run()`` call per vehicle, which is what keeps the fleet near the bare
@@ -16,6 +17,7 @@ above the ground, so a vehicle resting on its feet has a small negative z).
 """
 
 import dataclasses
+import math
 from typing import Protocol
 
 import jsbsim
@@ -23,10 +25,10 @@ import numpy as np
 
 from fdm.airframes import Airframe, load_airframe
 from fdm.autopilot import Autopilot, Mode, default_params
-from fdm.collisions import crash_flags, new_contact_pairs, pair_contacts, tilt_rad
+from fdm.collisions import CrashRules, new_contact_pairs, pair_contacts
 from fdm.config import FleetConfig, default_fleet_config
 from fdm.model import FT, new_fdm
-from fdm.sensors import Home, SensorReadings, SensorSuite, geodetic_to_ned, ned_to_geodetic
+from fdm.sensors import EARTH_RADIUS_M, Home, SensorReadings, SensorSuite, ned_to_geodetic
 
 AIRBORNE_MARGIN_M = 0.05
 SETTLE_TICKS = 40
@@ -62,6 +64,16 @@ class AttitudeSetpointsLike(Protocol):
     def yaw_rate_rad_s(self) -> np.ndarray: ...
     @property
     def climb_rate_m_s(self) -> np.ndarray: ...
+
+
+_CHECK_PROPERTIES = (
+    "position/lat-geod-deg",
+    "position/long-gc-deg",
+    "position/h-agl-ft",
+    "velocities/v-down-fps",
+    "attitude/phi-rad",
+    "attitude/theta-rad",
+)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -116,9 +128,27 @@ class Fleet:
         self._tick = 0
         self._crashed = np.zeros(num_vehicles, dtype=bool)
         self._contacts = np.zeros((num_vehicles, num_vehicles), dtype=bool)
-        self._descent = np.zeros(num_vehicles)
+        self._descent = [0.0] * num_vehicles  # down speed at the previous check, m/s
         self.collision_events = 0
         self._sensors = SensorSuite(c.sensors, self.home, num_vehicles, seed=0)
+        self._crash_rules = CrashRules(
+            rest_height_m=self.airframe.rest_height_m,
+            crash_speed_m_s=c.crash_speed_m_s,
+            crash_tilt_rad=c.crash_tilt_rad,
+            flip_tilt_rad=c.flip_tilt_rad,
+            geofence_m=c.geofence_m,
+        )
+        # raw JSBSim state -> (north, east, down) m, NED velocity m/s, Euler, body rates, specific force
+        lat_m = np.pi / 180.0 * EARTH_RADIUS_M
+        self._state_offset = np.zeros(len(_STATE_PROPERTIES))
+        self._state_offset[:2] = (self.home.lat_deg, self.home.lon_deg)
+        self._state_scale = np.ones(len(_STATE_PROPERTIES))
+        self._state_scale[:3] = (lat_m, lat_m * np.cos(np.radians(self.home.lat_deg)), -FT)
+        self._state_scale[3:6] = FT
+        self._state_scale[12:15] = FT
+        self._bind_state_nodes()
+        self._state: tuple[np.ndarray, ...] | None = None
+        self._state_tick = -1
         self._state = self._read_state()
 
     # -- FleetBackend -------------------------------------------------------------------------
@@ -158,11 +188,9 @@ class Fleet:
         n = self.num_vehicles
         spawn_ned = np.asarray(spawn_ned, dtype=float).reshape(n, 3)
         spawn_yaw = np.asarray(spawn_yaw_rad, dtype=float).reshape(n)
-        roll_pitch = (
-            np.zeros((n, 2))
-            if spawn_roll_pitch_rad is None
-            else np.asarray(spawn_roll_pitch_rad).reshape(n, 2)
-        )
+        roll_pitch = np.zeros((n, 2))
+        if spawn_roll_pitch_rad is not None:
+            roll_pitch = np.asarray(spawn_roll_pitch_rad, dtype=float).reshape(n, 2)
         lat, lon, _ = ned_to_geodetic(self.home, spawn_ned)
         rest = self.airframe.rest_height_m
         airborne = -spawn_ned[:, 2] > rest + AIRBORNE_MARGIN_M
@@ -193,9 +221,11 @@ class Fleet:
                     fdm.run()
                 vehicle.autopilot.reset(fdm, armed=armed, airborne_alt_m=None)
         self._runs = [v.fdm.run for v in self.vehicles]
+        self._bind_state_nodes()
+        self._state_tick = -1
         self._tick = 0
         self._crashed[:] = False
-        self._descent[:] = 0.0
+        self._descent = [0.0] * n
         self.collision_events = 0
         self._sensors = SensorSuite(self.config.sensors, self.home, n, seed=seed)
         self._state = self._read_state()
@@ -234,7 +264,6 @@ class Fleet:
             self._tick += chunk
             remaining -= chunk
             if self._tick % period == 0:
-                self._state = self._read_state()
                 self._telemetry_update()
 
     def truth(self) -> FleetTruth:
@@ -254,8 +283,9 @@ class Fleet:
         )
 
     def sensors(self, i: int) -> SensorReadings:
-        """The latest sensor readings of vehicle ``i`` (each carries its own timestamp)."""
-        return self._sensors.readings(i)
+        """Sensor readings of vehicle ``i`` now (each carries its own timestamp; GPS lags)."""
+        pos, _, euler, rates, force = self._read_state()
+        return self._sensors.readings(i, self.time_s, rates[i], force[i], pos[i], float(euler[i, 2]))
 
     # -- internals -----------------------------------------------------------------------------
 
@@ -272,44 +302,66 @@ class Fleet:
         else:
             fdm["atmosphere/turb-type"] = 0
 
+    def _bind_state_nodes(self) -> None:
+        """Property nodes of the truth, read directly (several times cheaper than ``fdm[name]``)."""
+        self._fdms = [v.fdm for v in self.vehicles]
+        self._state_nodes = [
+            fdm.get_property_manager().get_node(name) for fdm in self._fdms for name in _STATE_PROPERTIES
+        ]
+        self._check_nodes = [
+            fdm.get_property_manager().get_node(name) for fdm in self._fdms for name in _CHECK_PROPERTIES
+        ]
+
     def _read_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        raw = np.array([[v.fdm[name] for name in _STATE_PROPERTIES] for v in self.vehicles])
-        pos = geodetic_to_ned(self.home, raw[:, 0], raw[:, 1], self.home.alt_m + raw[:, 2] * FT)
-        euler = raw[:, 6:9].copy()
-        euler[:, 2] = np.angle(np.exp(1j * euler[:, 2]))  # yaw in (-pi, pi]
-        return pos, raw[:, 3:6] * FT, euler, raw[:, 9:12].copy(), raw[:, 12:15] * FT
+        """Truth of every vehicle, converted to SI and NED in a few whole-array operations."""
+        if self._state_tick == self._tick and self._state is not None:
+            return self._state
+        raw = np.array([node.get_double_value() for node in self._state_nodes]).reshape(
+            len(self._fdms), len(_STATE_PROPERTIES)
+        )
+        raw -= self._state_offset
+        raw *= self._state_scale
+        raw[:, 8] = np.mod(raw[:, 8] + np.pi, 2 * np.pi) - np.pi  # yaw in [-pi, pi)
+        self._state_tick = self._tick
+        self._state = (raw[:, 0:3], raw[:, 3:6], raw[:, 6:9], raw[:, 9:12], raw[:, 12:15])
+        return self._state
 
     def _telemetry_update(self) -> None:
+        """Crash rules, contacts, the autopilots' mode machines and GPS fixes (telemetry rate).
+
+        Reads only the six properties the checks need, as plain floats (the full truth is read
+        when someone asks for it); see ``fdm.collisions`` for why this loop is scalar Python.
+        """
         c = self.config
-        pos, vel, euler, rates, force = self._state
-        altitude = -pos[:, 2]
-        tilt = tilt_rad(euler)
-        newly = crash_flags(
-            altitude,
-            self._descent,
-            tilt,
-            np.hypot(pos[:, 0], pos[:, 1]),
-            rest_height_m=self.airframe.rest_height_m,
-            crash_speed_m_s=c.crash_speed_m_s,
-            crash_tilt_rad=c.crash_tilt_rad,
-            flip_tilt_rad=c.flip_tilt_rad,
-            geofence_m=c.geofence_m,
-        )
-        self._descent = vel[:, 2].copy()
-        contacts = pair_contacts(pos, 2 * c.collision_radius_m)
-        self.collision_events += new_contact_pairs(self._contacts, contacts)
-        self._contacts = contacts
-        if c.collision_crashes:
-            newly |= np.any(contacts, axis=1)
-        newly &= ~self._crashed
-        self._crashed |= newly
+        values = [node.get_double_value() for node in self._check_nodes]
+        n = self.num_vehicles
+        lat0, lon0 = self.home.lat_deg, self.home.lon_deg
+        m_per_lat, m_per_lon = self._state_scale[0], self._state_scale[1]
+        newly = [False] * n
+        positions = []
+        for i in range(n):
+            lat, lon, h_ft = values[6 * i : 6 * i + 3]
+            positions.append(((lat - lat0) * m_per_lat, (lon - lon0) * m_per_lon, -h_ft * FT))
+        if n > 1:
+            contacts = pair_contacts(np.array(positions), 2 * c.collision_radius_m)
+            self.collision_events += new_contact_pairs(self._contacts, contacts)
+            self._contacts = contacts
+            if c.collision_crashes:
+                newly = contacts.any(axis=1).tolist()
+        rules = self._crash_rules
         for i, vehicle in enumerate(self.vehicles):
-            if newly[i]:
+            if self._crashed[i]:
+                continue
+            north, east, down = positions[i]
+            v_down = values[6 * i + 3] * FT
+            cos_tilt = math.cos(values[6 * i + 4]) * math.cos(values[6 * i + 5])
+            altitude = -down
+            if newly[i] or rules.crashed(altitude, self._descent[i], cos_tilt, north * north + east * east):
+                self._crashed[i] = True
                 vehicle.autopilot.mark_crashed()
-            elif not self._crashed[i]:
-                vehicle.autopilot.update(float(altitude[i]), float(-vel[i, 2]), float(tilt[i]))
-        if c.sensors_enabled:
-            t = self.time_s
-            self._sensors.sample_fast(t, rates, force, pos, euler[:, 2])
-            if self._tick % self._gps_ticks == 0:
-                self._sensors.sample_gps(t, pos, vel)
+            else:
+                vehicle.autopilot.update(altitude, -v_down, math.acos(max(-1.0, min(1.0, cos_tilt))))
+            self._descent[i] = v_down
+        if c.sensors_enabled and self._tick % self._gps_ticks == 0:
+            _, vel, _, _, _ = self._read_state()
+            self._sensors.sample_gps(self.time_s, np.array(positions), vel)

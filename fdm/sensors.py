@@ -1,9 +1,8 @@
 """Sensor models of the fleet: IMU, GPS, barometer and magnetic heading, vectorised over vehicles.
 
-Each is sampled from the JSBSim truth at its own rate by :class:`SensorSuite` (driven by the
-fleet at fixed physics ticks, so readings do not depend on who asks for them or when) and
-corrupted with seeded noise: white noise on every channel, a random-walk bias on the gyro,
-accelerometer and barometer, and a GPS delivered with a fixed latency. Parameters are in
+Each is computed from the JSBSim truth by :class:`SensorSuite` and corrupted with seeded noise:
+white noise on every channel, a random-walk bias on the gyro, accelerometer and barometer, and a
+GPS sampled at a fixed rate and delivered with a fixed latency. Parameters are in
 ``fdm/data/fleet.yaml`` under ``sensors``.
 """
 
@@ -93,82 +92,88 @@ def isa_pressure_pa(alt_msl_m: np.ndarray) -> np.ndarray:
 
 
 class SensorSuite:
-    """The sensors of N vehicles, seeded once per reset."""
+    """The sensors of N vehicles, seeded once per reset.
+
+    GPS fixes are taken by the fleet at ``gps_hz`` (fixed physics ticks) and delivered
+    ``gps_latency_s`` later. IMU, barometer and heading are sampled when read -- at most once per
+    physics tick, repeated reads at the same tick return the same sample -- from a random stream
+    of their own per vehicle, so vehicle i's readings depend only on the seed and on when vehicle
+    i is read, and a fleet nobody reads pays nothing for them. Bias random walks advance by the
+    time elapsed since the vehicle's previous reading.
+    """
 
     def __init__(self, config: SensorConfig, home: Home, num_vehicles: int, seed: int) -> None:
         self.config = config
         self.home = home
         self._n = num_vehicles
-        self._rng = np.random.default_rng(np.random.SeedSequence([seed, 0x5E45]))
+        streams = np.random.SeedSequence([seed, 0x5E45]).spawn(num_vehicles + 1)
+        self._gps_rng = np.random.default_rng(streams[0])
+        self._rngs = [np.random.default_rng(stream) for stream in streams[1:]]
         self._gyro_bias = np.zeros((num_vehicles, 3))
         self._accel_bias = np.zeros((num_vehicles, 3))
         self._baro_bias = np.zeros(num_vehicles)
-        self._last_time_s: float | None = None
+        self._last: list[tuple[float, ImuReading, BaroReading, MagReading] | None] = [None] * num_vehicles
         self._gps_queue: collections.deque[tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = (
             collections.deque()
         )
-        empty3 = np.zeros((num_vehicles, 3))
-        self._imu = (0.0, empty3, empty3)
-        self._baro = (
-            0.0,
-            np.zeros(num_vehicles),
-            np.full(num_vehicles, isa_pressure_pa(np.array(home.alt_m))),
-        )
-        self._mag = (0.0, np.zeros(num_vehicles))
         self._gps: tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
 
-    def sample_fast(
-        self,
-        time_s: float,
-        rates_body: np.ndarray,
-        specific_force_body: np.ndarray,
-        pos_ned: np.ndarray,
-        yaw_rad: np.ndarray,
-    ) -> None:
-        """IMU, barometer and heading at the telemetry rate; biases walk with the elapsed time."""
-        c = self.config
-        rng = self._rng
-        dt = 0.0 if self._last_time_s is None else max(time_s - self._last_time_s, 0.0)
-        self._last_time_s = time_s
-        root_dt = np.sqrt(dt)
-        n = self._n
-        self._gyro_bias += c.gyro_bias_walk_rad_s_sqrt_s * root_dt * rng.standard_normal((n, 3))
-        self._accel_bias += c.accel_bias_walk_m_s2_sqrt_s * root_dt * rng.standard_normal((n, 3))
-        self._baro_bias += c.baro_bias_walk_m_sqrt_s * root_dt * rng.standard_normal(n)
-        gyro = rates_body + self._gyro_bias + c.gyro_noise_rad_s * rng.standard_normal((n, 3))
-        accel = specific_force_body + self._accel_bias + c.accel_noise_m_s2 * rng.standard_normal((n, 3))
-        baro_alt = -pos_ned[:, 2] + self._baro_bias + c.baro_noise_m * rng.standard_normal(n)
-        heading = np.mod(yaw_rad + c.mag_heading_noise_rad * rng.standard_normal(n), 2 * np.pi)
-        self._imu = (time_s, gyro, accel)
-        self._baro = (time_s, baro_alt, isa_pressure_pa(self.home.alt_m + baro_alt))
-        self._mag = (time_s, heading)
-
     def sample_gps(self, time_s: float, pos_ned: np.ndarray, vel_ned: np.ndarray) -> None:
-        """Take a fix now; it becomes the delivered reading ``gps_latency_s`` later."""
+        """Take a fix of every vehicle now; it becomes the delivered reading ``gps_latency_s`` later."""
         c = self.config
-        rng = self._rng
-        n = self._n
-        noisy = pos_ned + rng.standard_normal((n, 3)) * np.array(
-            [c.gps_pos_noise_m, c.gps_pos_noise_m, c.gps_alt_noise_m]
-        )
+        draw = self._gps_rng.standard_normal((self._n, 6))
+        noisy = pos_ned + draw[:, :3] * np.array([c.gps_pos_noise_m, c.gps_pos_noise_m, c.gps_alt_noise_m])
         lat, lon, alt = ned_to_geodetic(self.home, noisy)
-        vel = vel_ned + c.gps_vel_noise_m_s * rng.standard_normal((n, 3))
+        vel = vel_ned + c.gps_vel_noise_m_s * draw[:, 3:]
         self._gps_queue.append((time_s, lat, lon, alt, vel))
         while self._gps_queue and self._gps_queue[0][0] <= time_s - c.gps_latency_s + 1e-9:
             self._gps = self._gps_queue.popleft()
 
-    def readings(self, i: int) -> SensorReadings:
-        t_imu, gyro, accel = self._imu
-        t_baro, baro_alt, pressure = self._baro
-        t_mag, heading = self._mag
+    def readings(
+        self,
+        i: int,
+        time_s: float,
+        rates_body: np.ndarray,
+        specific_force_body: np.ndarray,
+        pos_ned: np.ndarray,
+        yaw_rad: float,
+    ) -> SensorReadings:
+        """Vehicle ``i``'s readings now, from its truth (arrays (3,)); see the class docstring."""
+        last = self._last[i]
+        if last is None or last[0] != time_s:
+            last = (time_s, *self._sample(i, time_s, rates_body, specific_force_body, pos_ned, yaw_rad))
+            self._last[i] = last
+        _, imu, baro, mag = last
         if self._gps is None:
             gps = GpsReading(0.0, self.home.lat_deg, self.home.lon_deg, self.home.alt_m, np.zeros(3), False)
         else:
             t_gps, lat, lon, alt, vel = self._gps
             gps = GpsReading(t_gps, float(lat[i]), float(lon[i]), float(alt[i]), vel[i].copy(), True)
-        return SensorReadings(
-            imu=ImuReading(t_imu, gyro[i].copy(), accel[i].copy()),
-            gps=gps,
-            baro=BaroReading(t_baro, float(baro_alt[i]), float(pressure[i])),
-            mag=MagReading(t_mag, float(heading[i])),
+        return SensorReadings(imu=imu, gps=gps, baro=baro, mag=mag)
+
+    def _sample(
+        self,
+        i: int,
+        time_s: float,
+        rates_body: np.ndarray,
+        specific_force_body: np.ndarray,
+        pos_ned: np.ndarray,
+        yaw_rad: float,
+    ) -> tuple[ImuReading, BaroReading, MagReading]:
+        c = self.config
+        previous = self._last[i]
+        root_dt = 0.0 if previous is None else np.sqrt(max(time_s - previous[0], 0.0))
+        draw = self._rngs[i].standard_normal(15)
+        self._gyro_bias[i] += c.gyro_bias_walk_rad_s_sqrt_s * root_dt * draw[0:3]
+        self._accel_bias[i] += c.accel_bias_walk_m_s2_sqrt_s * root_dt * draw[3:6]
+        self._baro_bias[i] += c.baro_bias_walk_m_sqrt_s * root_dt * draw[6]
+        gyro = rates_body + self._gyro_bias[i] + c.gyro_noise_rad_s * draw[7:10]
+        accel = specific_force_body + self._accel_bias[i] + c.accel_noise_m_s2 * draw[10:13]
+        baro_alt = float(-pos_ned[2] + self._baro_bias[i] + c.baro_noise_m * draw[13])
+        heading = float(np.mod(yaw_rad + c.mag_heading_noise_rad * draw[14], 2 * np.pi))
+        pressure = float(isa_pressure_pa(np.array(self.home.alt_m + baro_alt)))
+        return (
+            ImuReading(time_s, gyro, accel),
+            BaroReading(time_s, baro_alt, pressure),
+            MagReading(time_s, heading),
         )

@@ -80,8 +80,8 @@ class FleetEnvConfig:
     max_climb_rate_m_s: float = setting(1.0, gt=0)
     # vehicle side (fdm.FleetConfig, built by uavnav.commands.fleet_backends)
     airframe: str = "mavic"
-    physics_hz: float = setting(400.0, gt=0)
-    telemetry_hz: float = setting(50.0, gt=0)
+    physics_hz: float = setting(200.0, gt=0)
+    telemetry_hz: float = setting(20.0, gt=0)
     sensors: bool = False  # sample the fleet's sensor models (the env itself flies on truth)
     wind_north_m_s: float = 0.0
     wind_east_m_s: float = 0.0
