@@ -145,6 +145,7 @@ class MavlinkLink:
         self._stop = threading.Event()
         self._threads: list[threading.Thread] = []
         self._heartbeat_seen = threading.Event()
+        self._last_frame_at: float | None = None
 
     # -- lifecycle ---------------------------------------------------------------------------------
 
@@ -206,6 +207,14 @@ class MavlinkLink:
             at = self._latest_at.get(message_type)
         return float("inf") if at is None else self.clock.now() - at
 
+    def silence_s(self) -> float:
+        """Mission seconds since any frame from the vehicle arrived (infinity if none ever did).
+
+        Telemetry flows at tens of hertz, so silence is a far quicker and surer sign of a lost link
+        on a lossy radio than missing 1 Hz heartbeats."""
+        at = self._last_frame_at
+        return float("inf") if at is None else self.clock.now() - at
+
     def wait_heartbeat(self, timeout_s: float) -> Message:
         if not self.clock.wait(self._heartbeat_seen, timeout_s):
             raise LinkError(f"{self.name}: no HEARTBEAT from system {self.system_id} on {self.url}")
@@ -237,6 +246,7 @@ class MavlinkLink:
             self.counters.foreign += 1
             return
         self._count_sequence(msg.get_seq())
+        self._last_frame_at = self.clock.now()
         if self._tlog is not None:
             self._tlog.write(msg.get_msgbuf())
         if message_type == "HEARTBEAT" and msg.get_srcComponent() != AUTOPILOT_COMPONENT_ID:

@@ -18,7 +18,7 @@ from gcs.display import LiveTable
 from gcs.link import read_signing_key
 from gcs.local_sitl import LocalSitl, LocalSitlError
 from gcs.mission import SITL, MissionConfig, Personality, SitlConfig
-from gcs.orchestrator import Orchestrator
+from gcs.orchestrator import FlightTick, Orchestrator
 from gcs.outcome import ExitCode
 from gcs.policy_choice import ChosenPolicy, choose_policy
 from gcs.run_record import FlightRecorder, plot_trajectories, write_summary
@@ -52,9 +52,13 @@ def fly_mission(
     personality: Personality | None = None,
     policy: ChosenPolicy | None = None,
     url_filter: UrlFilter | None = None,
+    on_tick: Callable[[FlightTick], None] | None = None,
     show_table: bool = True,
 ) -> tuple[ExitCode, dict]:
-    """Fly ``mission``; returns the exit code and the summary written to ``out_dir``."""
+    """Fly ``mission``; returns the exit code and the summary written to ``out_dir``.
+
+    ``url_filter`` rewrites each vehicle's URL (a proxy in between) and ``on_tick`` sees every
+    control tick after the recorder; both exist for tests and tools."""
     chosen = policy or choose_policy(mission, source)
     keys = [
         _signing_key(v.signing_key or mission.signing_key, source, f"vehicles[{i}].signing_key")
@@ -102,7 +106,7 @@ def fly_mission(
             chosen.model.safety,
             chosen.params,
             clock,
-            on_tick=recorder,
+            on_tick=recorder if on_tick is None else _both(recorder, on_tick),
             on_display=LiveTable(sys.stderr) if show_table else None,
         )
         try:
@@ -130,6 +134,14 @@ def fly_mission(
     finally:
         if fleet is not None:
             fleet.stop()
+
+
+def _both(first: Callable[[FlightTick], None], second: Callable[[FlightTick], None]):
+    def call(tick: FlightTick) -> None:
+        first(tick)
+        second(tick)
+
+    return call
 
 
 def _start_fleet(mission: MissionConfig, indices: list[int], config: SitlConfig, out_dir: Path) -> LocalSitl:

@@ -323,9 +323,10 @@ class Orchestrator:
     def _detect_lost_links(self) -> None:
         limit = self.mission.timeouts.link_lost_s
         for vehicle in self.vehicles:
-            if vehicle.phase.airborne and vehicle.link.age_s("HEARTBEAT") > limit:
+            if vehicle.phase.airborne and vehicle.link.silence_s() > limit:
+                phase = vehicle.phase.value
                 vehicle.failure = (
-                    f"{vehicle.name}: no HEARTBEAT for {limit:g} s in phase {vehicle.phase.value}"
+                    f"{vehicle.name}: link lost (nothing heard for {limit:g} s) in phase {phase}"
                 )
                 vehicle.phase = Phase.LOST
 

@@ -1,0 +1,133 @@
+"""Whole missions on a local ``uavnav sitl`` fleet at speedup: both personalities, a vehicle that
+dies mid-mission, and every link through a lossy, delayed proxy. Each run is a real subprocess
+fleet, real sockets, the EKF, the scripted heading policy and the run directory it leaves."""
+
+import dataclasses
+import json
+import socket
+from pathlib import Path
+
+import pytest
+from pymavlink import mavutil
+
+from gcs.lossy_proxy import LossyProxy
+from gcs.mission import MissionConfig, Personality, SitlConfig, load_mission
+from gcs.mission_run import fly_mission
+from gcs.orchestrator import FlightTick
+from gcs.outcome import ExitCode
+from gcs.vehicle import Phase
+
+ROOT = Path(__file__).resolve().parents[1]
+THREE = ROOT / "configs" / "missions" / "three-uav.yaml"
+FIVE = ROOT / "configs" / "missions" / "five-uav.yaml"
+SPEEDUP = 3.0
+
+pytestmark = pytest.mark.slow
+
+
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def on_free_ports(mission: MissionConfig, personality: Personality) -> MissionConfig:
+    """The mission on a SITL fleet at SPEEDUP on free ports (other suites may use the defaults)."""
+    kind = "tcp" if personality is Personality.ARDUPILOT else "udpout"
+    base = free_port()
+    endpoint = f"{kind}:127.0.0.1:{base if base < 60000 else base - 5000}"
+    sitl = SitlConfig(personality=personality, speedup=SPEEDUP, seed=3, endpoint=endpoint)
+    return dataclasses.replace(mission, sitl=sitl)
+
+
+def check_run_directory(out: Path, summary: dict, names: list[str]) -> None:
+    assert json.loads((out / "summary.json").read_text()) == summary
+    assert (out / "trajectory.png").stat().st_size > 10_000
+    assert (out / "flight.csv").stat().st_size > 0
+    for name in names:
+        log = mavutil.mavlink_connection(str(out / f"{name}.tlog"))
+        kinds = set()
+        while (msg := log.recv_match()) is not None:
+            kinds.add(msg.get_type())
+        assert {"HEARTBEAT", "SET_ATTITUDE_TARGET", "COMMAND_LONG", "COMMAND_ACK", "SIM_STATE"} <= kinds
+
+
+def assert_mission_met_its_targets(summary: dict, mission: MissionConfig) -> None:
+    assert summary["success"], summary
+    assert not summary["separation_violation"]
+    assert summary["min_separation_m"] >= mission.min_separation_m
+    for vehicle in summary["vehicles"]:
+        assert vehicle["reached"], vehicle
+        assert vehicle["distance_to_target_after_hover_m"] <= 0.5, vehicle
+        assert vehicle["ekf_horizontal_rmse_m"] <= 0.3, vehicle
+
+
+@pytest.mark.parametrize("personality", [Personality.ARDUPILOT, Personality.PX4])
+def test_three_uav_mission_completes(personality: Personality, tmp_path: Path) -> None:
+    mission = on_free_ports(load_mission(THREE), personality)
+    code, summary = fly_mission(mission, str(THREE), tmp_path, show_table=False)
+    assert code is ExitCode.SUCCESS
+    assert_mission_met_its_targets(summary, mission)
+    assert {v["autopilot"] for v in summary["vehicles"]} == {personality.value}
+    check_run_directory(tmp_path, summary, [v.name for v in mission.vehicles])
+
+
+def test_five_uav_mission_completes(tmp_path: Path) -> None:
+    mission = on_free_ports(load_mission(FIVE), Personality.ARDUPILOT)
+    code, summary = fly_mission(mission, str(FIVE), tmp_path, show_table=False)
+    assert code is ExitCode.SUCCESS
+    assert_mission_met_its_targets(summary, mission)
+
+
+def test_lossy_delayed_links_still_complete_without_separation_violation(tmp_path: Path) -> None:
+    """20 % of frames dropped each way and 100 ms (vehicle time) added on every link."""
+    mission = on_free_ports(load_mission(THREE), Personality.ARDUPILOT)
+    proxies: list[LossyProxy] = []
+
+    def through_proxy(index: int, url: str) -> str:
+        proxy = LossyProxy(url, loss=0.2, delay_s=0.1 / SPEEDUP, seed=index)
+        proxies.append(proxy)
+        return proxy.gcs_url
+
+    try:
+        code, summary = fly_mission(mission, str(THREE), tmp_path, url_filter=through_proxy, show_table=False)
+    finally:
+        for proxy in proxies:
+            proxy.close()
+    assert all(p.dropped > 100 for p in proxies)
+    assert not summary["separation_violation"]
+    assert code is ExitCode.SUCCESS, summary
+    assert all(0.7 < v["link_quality"] < 0.9 for v in summary["vehicles"])
+
+
+def test_a_vehicle_killed_mid_mission_the_rest_finish_and_the_exit_code_says_so(tmp_path: Path) -> None:
+    mission = on_free_ports(load_mission(THREE), Personality.ARDUPILOT)
+    proxies: dict[int, LossyProxy] = {}
+
+    def through_proxy(index: int, url: str) -> str:
+        proxies[index] = LossyProxy(url, loss=0.0, delay_s=0.0, seed=index)
+        return proxies[index].gcs_url
+
+    def kill_uav1_once_flying(tick: FlightTick) -> None:
+        if tick.phases[0] is Phase.FLYING:
+            proxies[0].cut()
+
+    try:
+        code, summary = fly_mission(
+            mission,
+            str(THREE),
+            tmp_path,
+            url_filter=through_proxy,
+            on_tick=kill_uav1_once_flying,
+            show_table=False,
+        )
+    finally:
+        for proxy in proxies.values():
+            proxy.close()
+    assert code is ExitCode.VEHICLE_FAILED
+    killed, *others = summary["vehicles"]
+    assert not killed["reached"]
+    assert killed["final_phase"] == "link lost"
+    assert "link lost" in killed["failure"]
+    assert all(v["reached"] and v["failure"] is None for v in others)
+    assert not summary["separation_violation"]
