@@ -1,6 +1,8 @@
 """Failsafes and mode rules, driven in-process: real frames into a vehicle's endpoint, the fleet
 advanced period by period in the test's thread (deterministic, no sockets, no wall clock)."""
 
+from collections.abc import Callable
+
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from fdm.sitl.personality import ArduCopterMode, Px4Mode
@@ -43,7 +45,7 @@ class Gcs:
     def attitude(self, pitch_q: tuple[float, float, float, float], thrust: float) -> None:
         self.send(self.codec.set_attitude_target_encode(0, 1, 1, 7, pitch_q, 0, 0, 0, thrust))
 
-    def run(self, seconds: float, each_period=None) -> None:
+    def run(self, seconds: float, each_period: Callable[[], None] | None = None) -> None:
         for _ in range(round(seconds * PERIODS_PER_S)):
             if each_period is not None:
                 each_period()

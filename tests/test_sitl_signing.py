@@ -5,6 +5,8 @@ dropped. Without a key everything is accepted."""
 import hashlib
 import socket
 import time
+from collections.abc import Callable
+from pathlib import Path
 
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -32,7 +34,7 @@ def param_set(c: mavlink.MAVLink, value: float) -> bytes:
     return frame
 
 
-def settle(sitl: SitlFleet, predicate) -> None:
+def settle(sitl: SitlFleet, predicate: Callable[[], bool]) -> None:
     deadline = time.monotonic() + 3
     while not predicate():
         assert time.monotonic() < deadline, sitl.counters()
@@ -51,7 +53,9 @@ def test_accept_reject_matrix(signed_sitl: SitlFleet) -> None:
     spec = signed_sitl.endpoints[0].spec
     sock = socket.create_connection((spec.host, spec.port))
     link = signed_sitl.links[0]
-    radius = lambda: link.flight.params["FENCE_RADIUS"]  # noqa: E731
+
+    def radius() -> float:
+        return link.flight.params["FENCE_RADIUS"]
 
     sock.sendall(param_set(codec(None), 11.0))  # unsigned
     settle(signed_sitl, lambda: link.counters.unsigned_rejected == 1)
@@ -103,7 +107,7 @@ def test_without_a_key_everything_is_accepted() -> None:
         sock.close()
 
 
-def test_key_file_formats(tmp_path) -> None:
+def test_key_file_formats(tmp_path: Path) -> None:
     hex_file = tmp_path / "hex.key"
     hex_file.write_text(KEY.hex() + "\n")
     assert load_key(hex_file) == KEY

@@ -3,6 +3,7 @@ parameter encodings, the telemetry schedule, spawns and the geodetic frame."""
 
 import math
 import struct
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -128,7 +129,7 @@ def test_schedule_intervals_and_streams() -> None:
     assert s.interval_s(M.MAVLINK_MSG_ID_HEARTBEAT) == 1.0
 
 
-def test_spawns_are_distinct_and_files_checked(tmp_path) -> None:
+def test_spawns_are_distinct_and_files_checked(tmp_path: Path) -> None:
     pos, yaw = grid_spawns(10, 3.0)
     gaps = [np.linalg.norm(pos[i] - pos[j]) for i in range(10) for j in range(i)]
     assert min(gaps) == pytest.approx(3.0) and np.allclose(pos[:, 2], 0) and yaw.shape == (10,)

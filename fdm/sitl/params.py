@@ -25,7 +25,9 @@ _INT_TYPES = {
     mavlink.MAV_PARAM_TYPE_UINT32,
     mavlink.MAV_PARAM_TYPE_INT32,
 }
-READ_ONLY_SUFFIX = "SYS_ID"
+
+
+SYSID_PARAMS = frozenset({"SYSID_THISMAV", "MAV_SYS_ID"})  # published, read only here
 
 
 @dataclass
@@ -37,14 +39,24 @@ class _Entry:
 
 class ParamStore:
     def __init__(
-        self, personality: Personality, sysid: int, autopilot_params: MutableMapping[str, float] | None
+        self,
+        personality: Personality,
+        sysid: int,
+        autopilot_params: MutableMapping[str, float] | None,
+        read_only: dict[str, float] | None = None,
     ) -> None:
+        """``read_only``: extra integer facts to publish (e.g. SIM_RATE_HZ, the physics rate)."""
         self._bytewise = personality.param_bytewise
         self._autopilot = autopilot_params
         self.values: dict[str, float] = {}
         self._entries: list[_Entry] = []
+        self._read_only = set(SYSID_PARAMS)
         for spec in personality.params:
             self._add_personality(spec, sysid)
+        for name, value in (read_only or {}).items():
+            self.values[name] = float(value)
+            self._entries.append(_Entry(name, mavlink.MAV_PARAM_TYPE_INT32, None))
+            self._read_only.add(name)
         if autopilot_params is not None:
             taken = {e.name for e in self._entries}
             for key in sorted(autopilot_params):
@@ -56,7 +68,7 @@ class ParamStore:
         self._index = {e.name: i for i, e in enumerate(self._entries)}
 
     def _add_personality(self, spec: ParamSpec, sysid: int) -> None:
-        value = float(sysid) if spec.name.endswith(READ_ONLY_SUFFIX) else float(spec.default)
+        value = float(sysid) if spec.name in SYSID_PARAMS else float(spec.default)
         self.values[spec.name] = value
         self._entries.append(_Entry(spec.name, spec.param_type, None))
 
@@ -79,8 +91,10 @@ class ParamStore:
             return None
         e = self._entries[index]
         value = self.decode(wire_value, wire_type)
-        if not math.isfinite(value) or name.endswith(READ_ONLY_SUFFIX):
-            return index if name.endswith(READ_ONLY_SUFFIX) else None
+        if name in self._read_only:
+            return index  # answered with the unchanged value
+        if not math.isfinite(value):
+            return None
         if e.param_type in _INT_TYPES:
             value = float(round(value))
         if e.autopilot_key is None:

@@ -44,6 +44,7 @@ MIN_SEPARATION_M = 1.0
 MAG_FIELD_GAUSS = (0.22, 0.0, 0.42)
 TEMPERATURE_C = 25.0
 MAX_CATCH_UP_S = 0.5
+SITL_TELEMETRY_HZ = 50.0  # flight logic and telemetry granularity: streams up to 50 Hz per message
 
 
 @dataclass(frozen=True)
@@ -58,7 +59,7 @@ class SitlConfig:
     lockstep: bool = False
     endpoint: str | None = None  # vehicle 0's connection string; None: the personality's default
     port_stride: int | None = None
-    fleet: FleetConfig | None = None
+    fleet: FleetConfig | None = None  # None: the shipped fleet config with 50 Hz telemetry
 
 
 @dataclass(frozen=True)
@@ -81,7 +82,10 @@ class SitlFleet:
         if not config.speedup > 0:
             raise ValueError(f"speedup must be > 0, got {config.speedup}")
         self.config = config
-        fleet_config = config.fleet or default_fleet_config()
+        if config.fleet is not None:
+            fleet_config = config.fleet
+        else:
+            fleet_config = dataclasses.replace(default_fleet_config(), telemetry_hz=SITL_TELEMETRY_HZ)
         if config.home is not None:
             lat, lon, alt = config.home
             fleet_config = dataclasses.replace(
@@ -122,7 +126,8 @@ class SitlFleet:
     def _add_vehicle(self, i: int, personality: Personality, spec: EndpointSpec) -> None:
         sysid = i + 1
         autopilot = self.fleet.vehicles[i].autopilot
-        params = ParamStore(personality, sysid, autopilot.params)
+        physics_hz = round(1.0 / self.fleet.physics_dt_s)
+        params = ParamStore(personality, sysid, autopilot.params, {"SIM_RATE_HZ": physics_hz})
         flight = FlightLogic(personality, autopilot, params.values, float(-self._home_ned[i, 2]))
         telemetry = TelemetryBuilder(mavlink.MAVLink(None), self.home, self._home_ned[i])
         holder: list[Transport] = []

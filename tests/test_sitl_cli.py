@@ -1,0 +1,63 @@
+"""``uavnav sitl`` as a user runs it: one line per vehicle, a vehicle that answers, a clean stop on
+SIGTERM, and one-line errors for bad input."""
+
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from pymavlink import mavutil
+
+LINE = re.compile(r"^sysid=(\d+) url=(\S+) mavsdk=(\S+)$")
+
+
+def test_prints_endpoints_answers_and_stops_on_sigterm() -> None:
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "uavnav", "sitl", "--vehicles", "3", "--endpoint", "tcp:127.0.0.1:0",
+         "--speedup", "2", "--home", "52.0,4.3,10", "--seed", "3"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        lines = [proc.stdout.readline().strip() for _ in range(3)]
+        matches = [LINE.match(line) for line in lines]
+        assert all(matches), lines
+        assert [int(m.group(1)) for m in matches] == [1, 2, 3]
+        conn = mavutil.mavlink_connection(matches[2].group(2), source_system=255)
+        assert conn.wait_heartbeat(timeout=10).autopilot == mavutil.mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
+        assert conn.target_system == 3
+        gpi = conn.recv_match(type="GLOBAL_POSITION_INT", blocking=True, timeout=5)
+        assert abs(gpi.lat / 1e7 - 52.0) < 1e-3 and abs(gpi.lon / 1e7 - 4.3) < 1e-3
+        conn.close()
+        time.sleep(0.2)
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=10)
+        assert proc.returncode == 0, err
+        assert "stopped" in err and "Traceback" not in err
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+
+
+def run(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "uavnav", "sitl", *args], capture_output=True, text=True, timeout=60
+    )
+
+
+def test_bad_input_is_one_line_and_exit_2(tmp_path: Path) -> None:
+    spawn = tmp_path / "spawn.yaml"
+    spawn.write_text("- [0, 0]\n")
+    for args, expected in (
+        (("--home", "1,2"), "--home"),
+        (("--endpoint", "serial:/dev/ttyS0"), "expected udpin"),
+        (("--vehicles", "0"), "--vehicles"),
+        (("--speedup", "-1"), "--speedup"),
+        (("--vehicles", "2", "--spawn", str(spawn)), "spawn.yaml"),
+        (("--signing-key", str(tmp_path / "missing.key")), "missing.key"),
+    ):
+        result = run(*args)
+        assert result.returncode == 2, (args, result.stderr)
+        assert expected in result.stderr and "Traceback" not in result.stderr
+        assert len(result.stderr.strip().splitlines()) == 1
