@@ -4,8 +4,8 @@ It proves the world is solvable before RL touches it (issue 4) and is the baseli
 ``uavnav.policy.load_model("fleet-n3-scripted")`` serves it. Roll is held level by the contract,
 so a vehicle can only accelerate along its heading: the controller asks for a horizontal
 acceleration (towards a speed-limited approach velocity, away from close neighbours), yaws so
-that the heading lines up with that acceleration -- forwards, or backwards when braking is
-closer -- and pitches by the acceleration's component along the heading.
+that the heading lines up with that acceleration -- near the target also backwards, so braking
+needs no U-turn -- and pitches by the acceleration's component along the heading.
 """
 
 import numpy as np
@@ -23,6 +23,7 @@ class ScriptedHeadingPolicy:
     velocity_gain_per_s = 2.0  # acceleration per m/s of velocity error
     yaw_gain_per_s = 3.0
     min_steer_accel_m_s2 = 0.15  # below this the heading is left alone (no chatter at the target)
+    fold_radius_m = 1.0  # closer than this to the target, fly backwards rather than turn around
     avoid_radius_m = 1.2
     avoid_gain_m_s2 = 2.0
 
@@ -55,9 +56,11 @@ class ScriptedHeadingPolicy:
 
         forward = np.sum(accel * heading, axis=-1)
         sideways = heading[..., 0] * accel[..., 1] - heading[..., 1] * accel[..., 0]
-        # angle from the heading to the acceleration, folded so braking can be done backwards
+        # angle from the heading to the acceleration; near the target it is folded into +-90 deg so
+        # braking and small corrections are flown backwards instead of turning around
         angle = np.arctan2(sideways, forward)
-        angle = np.where(angle > np.pi / 2, angle - np.pi, np.where(angle < -np.pi / 2, angle + np.pi, angle))
+        folded = np.mod(angle + np.pi / 2, np.pi) - np.pi / 2
+        angle = np.where(distance[..., 0] < self.fold_radius_m, folded, angle)
         magnitude = np.linalg.norm(accel, axis=-1)
         yaw_rate = np.where(magnitude > self.min_steer_accel_m_s2, self.yaw_gain_per_s * angle, 0.0)
 

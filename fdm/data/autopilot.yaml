@@ -12,8 +12,8 @@ roll_rate_kd: 0.6
 pitch_rate_kp: 45.0
 pitch_rate_ki: 30.0
 pitch_rate_kd: 0.6
-yaw_rate_kp: 10.0
-yaw_rate_ki: 5.0
+yaw_rate_kp: 10.0          # measured: above ~12, steps of 1.5 rad/s and more go unstable
+yaw_rate_ki: 15.0
 altitude_kp: 2.0            # 1/s: altitude error -> climb rate
 max_climb_rate_m_s: 2.0
 climb_kp: 6.0               # m/s^2 per m/s
