@@ -210,10 +210,11 @@ class Fleet:
                 fdm[f"ic/{axis}-fps"] = 0.0
             for axis in ("p", "q", "r"):
                 fdm[f"ic/{axis}-rad_sec"] = 0.0
-            self._apply_wind(fdm, int(seeds[i]))
+            fdm["atmosphere/randomseed"] = int(seeds[i]) % 2**31
             vehicle.autopilot.reset(fdm, armed=False, airborne_alt_m=None)
             if not fdm.run_ic():
                 raise RuntimeError(f"JSBSim refused the initial conditions of vehicle {i}")
+            self._apply_wind(fdm)  # after run_ic, which resets the atmosphere's winds
             if airborne[i]:
                 vehicle.autopilot.reset(fdm, armed=True, airborne_alt_m=float(height))
             else:
@@ -289,9 +290,8 @@ class Fleet:
 
     # -- internals -----------------------------------------------------------------------------
 
-    def _apply_wind(self, fdm: jsbsim.FGFDMExec, seed: int) -> None:
+    def _apply_wind(self, fdm: jsbsim.FGFDMExec) -> None:
         wind = self.config.wind
-        fdm["atmosphere/randomseed"] = seed % 2**31
         fdm["atmosphere/wind-north-fps"] = wind.north_m_s / FT
         fdm["atmosphere/wind-east-fps"] = wind.east_m_s / FT
         fdm["atmosphere/wind-down-fps"] = wind.down_m_s / FT

@@ -127,3 +127,17 @@ def test_the_bundled_f450_flies_with_the_same_autopilot() -> None:
     truth = fleet.truth()
     assert truth.altitude_m[0] == pytest.approx(1.0, abs=0.1)
     assert np.all(np.abs(truth.euler_rad[0, :2]) < 0.02)
+
+
+def test_wind_and_turbulence_act_through_the_jsbsim_atmosphere() -> None:
+    def drift(wind: WindConfig) -> np.ndarray:
+        fleet = Fleet(1, FleetConfig(wind=wind))
+        fleet.reset(np.array([[0.0, 0.0, -1.0]]), np.zeros(1), seed=2)
+        fleet.advance(int(3.0 / fleet.physics_dt_s))
+        return fleet.truth().pos_ned[0, :2]
+
+    assert np.allclose(drift(WindConfig()), 0.0, atol=1e-3)
+    steady = drift(WindConfig(east_m_s=3.0))  # roll is held level, so the vehicle drifts downwind
+    assert steady[1] > 0.5 and abs(steady[0]) < 0.05
+    gusty = drift(WindConfig(east_m_s=3.0, turbulence="milspec", turbulence_severity=4))
+    assert not np.allclose(gusty, steady, atol=1e-3)
