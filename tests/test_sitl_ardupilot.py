@@ -174,6 +174,23 @@ def test_message_interval_and_wrong_target(sitl: SitlFleet) -> None:
     assert not sitl.fleet.vehicles[0].autopilot.armed
 
 
+def test_gcs_that_vanishes_mid_flight(sitl: SitlFleet) -> None:
+    conn = connect(sitl.endpoints[0].url)
+    conn.set_mode(4)  # GUIDED
+    wait(conn, "COMMAND_ACK", command=M.MAV_CMD_DO_SET_MODE)
+    assert command(conn, M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == M.MAV_RESULT_ACCEPTED
+    assert command(conn, M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 2.0) == M.MAV_RESULT_ACCEPTED
+    deadline = time.monotonic() + 10
+    while relative_alt_m(conn) < 1.9:
+        assert time.monotonic() < deadline
+    conn.close()  # no goodbye; no heartbeat was ever sent, so no GCS-loss failsafe either
+    time.sleep(1.0)
+    again = connect(sitl.endpoints[0].url)
+    assert relative_alt_m(again) == pytest.approx(2.0, abs=0.2)
+    assert command(again, M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_HOME_POSITION) == M.MAV_RESULT_ACCEPTED
+    assert wait(again, "HEARTBEAT").base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
+
+
 def test_lockstep_advances_only_on_steps() -> None:
     fleet = SitlFleet(
         SitlConfig(num_vehicles=2, personality="ardupilot", lockstep=True, endpoint="tcp:127.0.0.1:0")
@@ -190,8 +207,16 @@ def test_lockstep_advances_only_on_steps() -> None:
             assert fleet.lockstep_step == step - 1  # waits for every vehicle
             conns[1].mav.command_long_send(2, 1, M.MAV_CMD_USER_1, 0, step, 40, 0, 0, 0, 0, 0)
             for conn in conns:
-                ack = wait(conn, "COMMAND_ACK", command=M.MAV_CMD_USER_1)
-                assert (ack.result, ack.result_param2) == (M.MAV_RESULT_ACCEPTED, step)
+                last_attitude_ms = None
+                while True:  # the step's telemetry arrives before its ACK
+                    msg = conn.recv_match(type=["ATTITUDE", "COMMAND_ACK"], blocking=True, timeout=5)
+                    assert msg is not None
+                    if msg.get_type() == "ATTITUDE":
+                        last_attitude_ms = msg.time_boot_ms
+                    elif msg.command == M.MAV_CMD_USER_1:
+                        break
+                assert (msg.result, msg.result_param2) == (M.MAV_RESULT_ACCEPTED, step)
+                assert last_attitude_ms == round(fleet.sim_time_s * 1000)
         assert fleet.sim_time_s == pytest.approx(t0 + 2 * 40 * fleet.fleet.physics_dt_s)
         conns[0].mav.command_long_send(1, 1, M.MAV_CMD_USER_1, 0, 2, 40, 0, 0, 0, 0, 0)  # repeat: harmless
         assert wait(conns[0], "COMMAND_ACK", command=M.MAV_CMD_USER_1).result == M.MAV_RESULT_ACCEPTED

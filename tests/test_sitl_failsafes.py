@@ -127,3 +127,23 @@ def test_px4_heartbeat_encodes_main_and_sub_mode() -> None:
         assert gcs.link.heartbeat().base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
     finally:
         sitl.stop()
+
+
+def test_command_int_and_set_mode_message() -> None:
+    sitl, gcs = make("ardupilot")
+    try:
+        gcs.received.clear()
+        gcs.send(gcs.codec.command_int_encode(1, 1, 0, M.MAV_CMD_DO_SET_MODE, 0, 0, 1, 4, 0, 0, 0, 0, 0))
+        acks = [m for m in gcs.received if m.get_type() == "COMMAND_ACK"]
+        assert [(a.command, a.result) for a in acks] == [(M.MAV_CMD_DO_SET_MODE, M.MAV_RESULT_ACCEPTED)]
+        assert gcs.link.flight.mode is ArduCopterMode.GUIDED
+        gcs.send(
+            gcs.codec.set_mode_encode(1, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, ArduCopterMode.GUIDED_NOGPS)
+        )
+        assert gcs.link.flight.mode is ArduCopterMode.GUIDED_NOGPS
+        gcs.send(gcs.codec.set_mode_encode(1, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 77))  # no such mode
+        assert gcs.received[-1].result == M.MAV_RESULT_DENIED
+        assert gcs.link.flight.mode is ArduCopterMode.GUIDED_NOGPS
+        assert gcs.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 2.0) == M.MAV_RESULT_FAILED  # not armed
+    finally:
+        sitl.stop()

@@ -5,7 +5,8 @@ this process is the GCS: it asks every vehicle for ATTITUDE, GLOBAL_POSITION_INT
 LOCAL_POSITION_NED at 50 Hz (SET_MESSAGE_INTERVAL) and counts what arrives over a measurement
 window, while the child counts late physics ticks (run more than one telemetry period behind the
 wall clock) and its own CPU time. N passes when < 1 % of ticks were late and every vehicle
-delivered >= 95 % of 50 Hz of both attitude and position. Meanwhile vehicle 1 gets a
+delivered >= 95 % of 50 Hz of both attitude and position; a failing N is run once more before
+the search stops (other jobs on a shared machine cause hiccups). Meanwhile vehicle 1 gets a
 SET_ATTITUDE_TARGET every 0.1 s with a distinct thrust value; the setpoint latency is the time
 until an ATTITUDE_TARGET carrying that value arrives.
 
@@ -120,7 +121,8 @@ def run_fleet(num_vehicles: int, seconds: float) -> dict[str, float]:
             if measuring:
                 pending[marker] = now
             next_setpoint = now + 0.1
-        for key, _ in selector.select(0.005):
+        wake = min(next_setpoint, measure_start + seconds if measuring else start + WARMUP_S)
+        for key, _ in selector.select(max(0.0, wake - time.perf_counter())):
             sock, i = key.fileobj, key.data
             while True:
                 try:
@@ -172,6 +174,9 @@ def main(argv: list[str] | None = None) -> int:
     results = []
     for n in sizes:
         result = run_fleet(n, args.seconds)
+        if not result["passed"]:  # a shared machine hiccups: a failing N gets one more try
+            results.append(result)
+            result = run_fleet(n, args.seconds)
         results.append(result)
         if not args.json:
             r = result

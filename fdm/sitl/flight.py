@@ -75,11 +75,6 @@ class VehicleView:
     crashed: bool
 
 
-class Outcome(Protocol):
-    ok: bool
-    reason: str
-
-
 class FlightLogic:
     def __init__(
         self, personality: Personality, autopilot: Autopilot, params: dict[str, float], home_height_m: float
@@ -99,6 +94,17 @@ class FlightLogic:
         self._ground_since_s: float | None = None
         self._was_airborne = False
         self._view: VehicleView | None = None
+
+    def restart(self) -> None:
+        """Forget the last flight after a lockstep reset put the vehicle back on the ground (mode kept)."""
+        self.setpoint = None
+        self._setpoint_times.clear()
+        self.takeoff_target_m = None
+        self.last_gcs_heartbeat_s = None
+        self.failsafe = None
+        self._ground_since_s = None
+        self._was_airborne = False
+        self._view = None
 
     # ---- requests from the link; each returns (accepted, reason) ------------------------------
 
@@ -150,7 +156,7 @@ class FlightLogic:
     def request_takeoff(self, param7: float, home_alt_m: float) -> tuple[bool, str]:
         target_mode = self.personality.takeoff_mode(self.mode)
         if target_mode is None:
-            self._text(4, f"Takeoff refused in {self._mode_name(self.mode)}")
+            self._text(4, f"Takeoff refused in {self.mode.name}")
             return False, "mode"
         alt = self.personality.takeoff_altitude(param7, home_alt_m, self._default_takeoff_alt())
         return self._start_takeoff(alt, target_mode)
@@ -310,9 +316,6 @@ class FlightLogic:
 
     def _now(self) -> float:
         return self._view.time_s if self._view is not None else 0.0
-
-    def _mode_name(self, mode: Mode) -> str:
-        return mode.name
 
     def _text(self, severity: int, text: str) -> None:
         self.statustext.append((severity, text))

@@ -8,7 +8,10 @@ every command is idempotent, so a retried duplicate only repeats its COMMAND_ACK
 
 Lockstep (this project's extension, see docs/sitl.md): COMMAND_LONG ``MAV_CMD_USER_1`` (31010)
 with param1 = step number and param2 = physics ticks asks the fleet to advance; the ACK is sent
-when the step has run (by the server, through :meth:`ack_step`).
+when the step has run (by the server, through :meth:`ack_step`). ``MAV_CMD_USER_2`` (31011) asks for
+a reset of the fleet to new spawn poses (param1-3 north, east, down in metres in the fleet frame,
+param4 yaw in radians, param5 and param6 the high and low 16 bits of the seed); it is acknowledged
+by the server through :meth:`ack_reset` once every vehicle has asked.
 """
 
 import math
@@ -29,6 +32,7 @@ from fdm.sitl.signing import SignatureChecker, Verdict, sign_outgoing
 M = mavlink
 COMPONENT_ID = 1
 LOCKSTEP_STEP_COMMAND = M.MAV_CMD_USER_1
+LOCKSTEP_RESET_COMMAND = M.MAV_CMD_USER_2
 THRUST_BODY_SET = 32  # ATTITUDE_TARGET_TYPEMASK_THRUST_BODY_SET
 GCS_AUTOPILOTS = {M.MAV_AUTOPILOT_INVALID}
 MAX_STATUSTEXT = 50
@@ -41,6 +45,8 @@ VERDICT_COUNTER = {
 
 # (step number, ticks, link) -> None; the server collects step requests from every vehicle
 StepRequest = Callable[[int, int, "VehicleLink"], None]
+# ((north, east, down, yaw), seed, link) -> None; the server collects reset requests likewise
+ResetRequest = Callable[[tuple[float, float, float, float], int, "VehicleLink"], None]
 
 
 class VehicleLink:
@@ -54,6 +60,7 @@ class VehicleLink:
         signing_key: bytes | None,
         send: Callable[[bytes], None],
         step_request: StepRequest | None = None,
+        reset_request: ResetRequest | None = None,
     ) -> None:
         self.sysid = sysid
         self.personality = personality
@@ -70,6 +77,7 @@ class VehicleLink:
         self._checker = SignatureChecker(signing_key)
         self._send_bytes = send
         self._step_request = step_request
+        self._reset_request = reset_request
         self._splitters: dict[object, FrameSplitter] = {}
         self._snapshot: Snapshot | None = None
         self._after_ack: list[mavlink.MAVLink_message] = []
@@ -108,9 +116,6 @@ class VehicleLink:
             splitter.end_of_datagram()
         for msg in frames:
             self._dispatch(msg)
-
-    def forget_peer(self, peer: object) -> None:
-        self._splitters.pop(peer, None)
 
     def _dispatch(self, msg: mavlink.MAVLink_message) -> None:
         verdict = self._checker.check(msg)
@@ -232,6 +237,9 @@ class VehicleLink:
         if command == LOCKSTEP_STEP_COMMAND:
             self._lockstep_request(msg, p)
             return
+        if command == LOCKSTEP_RESET_COMMAND:
+            self._lockstep_reset_request(msg, p)
+            return
         self._after_ack = []
         try:
             result = self._execute(command, p)
@@ -316,6 +324,25 @@ class VehicleLink:
         """Answer a lockstep step request once the step has run (or was refused)."""
         target = getattr(self, "_lockstep_reply_to", (0, 0))
         self.send(self.codec.command_ack_encode(LOCKSTEP_STEP_COMMAND, result, 0, step & 0x7FFFFFFF, *target))
+
+    def _lockstep_reset_request(self, msg: mavlink.MAVLink_message, p: tuple[float, ...]) -> None:
+        seed_parts_ok = all(_is_int(v) and 0 <= v < 2**16 for v in p[4:6])
+        if self._reset_request is None or not seed_parts_ok or not all(map(math.isfinite, p[:4])):
+            self._ack(msg, LOCKSTEP_RESET_COMMAND, M.MAV_RESULT_DENIED)
+            return
+        header = msg.get_header()
+        self._lockstep_reply_to = (header.srcSystem, header.srcComponent)
+        self._reset_request((p[0], p[1], p[2], p[3]), (int(p[4]) << 16) | int(p[5]), self)
+
+    def ack_reset(self, result: int) -> None:
+        """Answer a lockstep reset request once the fleet was reset (or the request was refused)."""
+        target = getattr(self, "_lockstep_reply_to", (0, 0))
+        self.send(self.codec.command_ack_encode(LOCKSTEP_RESET_COMMAND, result, 0, 0, *target))
+
+    def restart_streams(self, now_s: float) -> None:
+        """After a lockstep reset: streams due again from ``now_s``, the flight logic's memory cleared."""
+        self.schedule.restart(now_s)
+        self.flight.restart()
 
     def _on_set_mode(self, msg: mavlink.MAVLink_message) -> None:
         # SET_MODE has no ACK message of its own; ArduPilot and PX4 answer with COMMAND_ACK for DO_SET_MODE

@@ -134,6 +134,11 @@ class TelemetryBuilder:
             M.MAVLINK_MSG_ID_SIM_STATE: self.sim_state,
         }
 
+    def move_home(self, vehicle_home_ned: np.ndarray) -> None:
+        """A new home (the origin of LOCAL_POSITION_NED), e.g. the spawn point of a lockstep reset."""
+        self.home_ned = np.asarray(vehicle_home_ned, dtype=float)
+        self.home = ned_to_geo(self.fleet_home, *self.home_ned)
+
     @staticmethod
     def _ms(s: Snapshot) -> int:
         return int(s.time_s * 1000) & 0xFFFFFFFF

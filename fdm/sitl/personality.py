@@ -124,9 +124,6 @@ class Personality(abc.ABC):
     hold_after_landing: bool  # switch to the hold mode when auto-disarmed after landing
 
     @abc.abstractmethod
-    def modes(self) -> list[Mode]: ...
-
-    @abc.abstractmethod
     def custom_mode(self, mode: Mode) -> int: ...
 
     @abc.abstractmethod
@@ -220,9 +217,6 @@ class ArduPilotPersonality(Personality):
         ParamSpec("FENCE_ALT_MAX", 30.0, _REAL, "m above home"),
         ParamSpec("DISARM_DELAY", 10.0, _REAL, "s on the ground before auto-disarm (0 never)"),
     )
-
-    def modes(self) -> list[Mode]:
-        return list(ArduCopterMode)
 
     def custom_mode(self, mode: Mode) -> int:
         assert isinstance(mode, ArduCopterMode)
@@ -323,9 +317,6 @@ class Px4Personality(Personality):
         ParamSpec("COM_DISARM_LAND", 2.0, _REAL, "s on the ground before auto-disarm (0 never)"),
         ParamSpec("MPC_THR_HOVER", 0.5, _REAL, "normalised hover thrust (informational)"),
     )
-
-    def modes(self) -> list[Mode]:
-        return list(Px4Mode)
 
     def custom_mode(self, mode: Mode) -> int:
         assert isinstance(mode, Px4Mode)

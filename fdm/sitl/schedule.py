@@ -64,6 +64,10 @@ class TelemetrySchedule:
     def interval_s(self, msg_id: int) -> float | None:
         return self._interval.get(msg_id)
 
+    def restart(self, now_s: float) -> None:
+        """Every stream is due at ``now_s`` again, intervals kept (after a lockstep reset rewinds time)."""
+        self._due = dict.fromkeys(self._due, now_s)
+
     def set_interval_us(self, msg_id: int, interval_us: float, now_s: float) -> bool:
         """SET_MESSAGE_INTERVAL semantics; False when the message is not one we stream."""
         if msg_id not in STREAMED or math.isnan(interval_us):

@@ -13,7 +13,13 @@ those ticks, streams the telemetry due in them, and then acknowledges each reque
 ``MAV_RESULT_ACCEPTED`` and ``result_param2 = k``. A repeat of a finished step is acknowledged
 again without running; a step out of order or with a different tick count is refused with
 ``MAV_RESULT_DENIED`` and ``result_param2`` = the last finished step. HEARTBEATs keep flowing at
-1 Hz of wall time so clients can discover the vehicles before the first step.
+1 Hz of wall time so clients can discover the vehicles before the first step. Setpoints that arrive
+before a step request act from the start of that step.
+
+A lockstep reset (``MAV_CMD_USER_2``, see :mod:`fdm.sitl.link`) works the same way: when every
+vehicle has asked with the same seed, the fleet is reset to the requested spawn poses (on the
+ground, armed and idle, as ``Fleet.reset``), each vehicle's home becomes its spawn point, the step
+count and simulated time restart from 0, the state is streamed, and every request is acknowledged.
 """
 
 import contextlib
@@ -119,6 +125,7 @@ class SitlFleet:
         self.late_ticks = 0
         self.lockstep_step = 0
         self._pending: dict[int, int] = {}  # vehicle index -> ticks requested for lockstep_step + 1
+        self._pending_resets: dict[int, tuple[tuple[float, float, float, float], int]] = {}
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._after_period()
@@ -135,6 +142,7 @@ class SitlFleet:
             sysid, personality, flight, params, telemetry, self.config.signing_key,
             send=lambda data: holder[0].send(data),
             step_request=self._on_step_request if self.config.lockstep else None,
+            reset_request=self._on_reset_request if self.config.lockstep else None,
         )  # fmt: skip
         transport = open_transport(spec, self._selector, link.receive)
         holder.append(transport)
@@ -225,18 +233,20 @@ class SitlFleet:
         dt = self._period_ticks * self.fleet.physics_dt_s
         for i, link in enumerate(self.links):
             snapshot = self._snapshot(truth, i)
-            rel = truth.pos_ned[i] - self._home_ned[i]
-            view = VehicleView(
-                time_s=truth.time_s,
-                height_m=float(self._home_ned[i, 2] - truth.pos_ned[i, 2]),
-                horizontal_from_home_m=float(np.hypot(rel[0], rel[1])),
-                yaw_rad=float(truth.euler_rad[i, 2]),
-                sensors_ok=snapshot.sensors_ok,
-                crashed=bool(truth.crashed[i]),
-            )
-            link.flight.update(view)
+            link.flight.update(self._view(truth, i, snapshot.sensors_ok))
             link.telemetry.battery.update(dt, bool(truth.armed[i]))
             link.stream(snapshot)
+
+    def _view(self, truth: FleetTruth, i: int, sensors_ok: bool) -> VehicleView:
+        rel = truth.pos_ned[i] - self._home_ned[i]
+        return VehicleView(
+            time_s=truth.time_s,
+            height_m=float(self._home_ned[i, 2] - truth.pos_ned[i, 2]),
+            horizontal_from_home_m=float(np.hypot(rel[0], rel[1])),
+            yaw_rad=float(truth.euler_rad[i, 2]),
+            sensors_ok=sensors_ok,
+            crashed=bool(truth.crashed[i]),
+        )
 
     def _snapshot(self, truth: FleetTruth, i: int) -> Snapshot:
         readings = self.fleet.sensors(i)
@@ -293,10 +303,37 @@ class SitlFleet:
         if len(self._pending) < len(self.links):
             return
         self._pending.clear()
+        truth = self.fleet.truth()  # setpoints received since the last period act from the start
+        for i, other in enumerate(self.links):
+            other.flight.update(self._view(truth, i, sensors_ok=not bool(truth.crashed[i])))
         self._advance_ticks(ticks)
         self.lockstep_step = step
         for other in self.links:
             other.ack_step(step, mavlink.MAV_RESULT_ACCEPTED)
+
+    def _on_reset_request(
+        self, pose: tuple[float, float, float, float], seed: int, link: VehicleLink
+    ) -> None:
+        index = self.links.index(link)
+        if any(other_seed != seed for _, other_seed in self._pending_resets.values()):
+            link.ack_reset(mavlink.MAV_RESULT_DENIED)
+            return
+        self._pending_resets[index] = (pose, seed)
+        if len(self._pending_resets) < len(self.links):
+            return
+        poses = np.array([self._pending_resets[i][0] for i in range(len(self.links))])
+        self._pending_resets.clear()
+        self._pending.clear()
+        truth = self.fleet.reset(poses[:, :3], poses[:, 3], seed, armed=True)
+        self._home_ned = poses[:, :3].copy()
+        self.ticks_run = 0
+        self.lockstep_step = 0
+        for i, other in enumerate(self.links):
+            other.telemetry.move_home(self._home_ned[i])
+            other.restart_streams(truth.time_s)
+        self._after_period()
+        for other in self.links:
+            other.ack_reset(mavlink.MAV_RESULT_ACCEPTED)
 
     # ---- reporting ----------------------------------------------------------------------------
 
