@@ -2,8 +2,8 @@
 # Rates: physics >= telemetry >= control, each a divisor of the one above; the autopilot runs in
 # JSBSim's FCS at the physics rate; GPS is sampled at gps_hz, a divisor of telemetry_hz.
 airframe: mavic
-physics_hz: 400.0
-telemetry_hz: 50.0
+physics_hz: 200.0
+telemetry_hz: 20.0
 control_hz: 10.0
 home_lat_deg: 47.397742
 home_lon_deg: 8.545594
