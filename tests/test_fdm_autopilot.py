@@ -99,3 +99,17 @@ def test_params_read_and_write_the_running_gains() -> None:
     assert fleet.vehicles[0].fdm["ap/gains/attitude-kp"] == pytest.approx(7.5)
     with pytest.raises(KeyError):
         params["no_such_gain"] = 1.0
+
+
+def test_attitude_wins_over_full_thrust_and_integrators_do_not_wind_up() -> None:
+    fleet = _hovering_fleet(2.0)
+    fdm = fleet.vehicles[0].fdm
+    ap = fleet.vehicles[0].autopilot
+    fleet.advance(100)
+    ap.set_attitude_target(0.3, 0.0, 0.0, thrust=1.0)  # the collective alone saturates every motor
+    roll = _record(fleet, "attitude/phi-rad", 100)
+    assert abs(roll[-1] - 0.3) < 0.01  # attitude tracked although the thrust asked for is impossible
+    assert fdm["ap/integrator-trigger"] == 1  # integrators held while saturated
+    ap.set_attitude_target(0.0, 0.0, 0.0, climb_rate_m_s=0.0)
+    roll = _record(fleet, "attitude/phi-rad", 200)
+    assert roll.min() > -0.02 and abs(roll[-1]) < 0.01  # back to level without a wound-up overshoot
