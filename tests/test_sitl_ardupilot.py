@@ -224,5 +224,12 @@ def test_lockstep_advances_only_on_steps() -> None:
         ack = wait(conns[0], "COMMAND_ACK", command=M.MAV_CMD_USER_1)
         assert (ack.result, ack.result_param2) == (M.MAV_RESULT_DENIED, 2)
         assert fleet.sim_time_s == pytest.approx(t0 + 2 * 40 * fleet.fleet.physics_dt_s)
+        # reset (MAV_CMD_USER_2): new spawn poses, seed split in two 16-bit halves, time back to 0
+        for k, conn in enumerate(conns):
+            conn.mav.command_long_send(k + 1, 1, M.MAV_CMD_USER_2, 0, 10.0, 5.0 * k, 0, 0, 0, 7, 0)
+        for conn in conns:
+            assert wait(conn, "COMMAND_ACK", command=M.MAV_CMD_USER_2).result == M.MAV_RESULT_ACCEPTED
+        assert (fleet.sim_time_s, fleet.lockstep_step) == (0.0, 0)
+        assert fleet.fleet.truth().pos_ned[1, :2] == pytest.approx([10.0, 5.0], abs=0.05)
     finally:
         fleet.stop()

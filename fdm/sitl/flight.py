@@ -27,6 +27,7 @@ STREAM_WINDOW_S = 0.5
 YAW_TRACK_GAIN = 2.0  # 1/s: yaw-angle targets become yaw-rate demands
 MAX_YAW_RATE = math.radians(90.0)
 TAKEOFF_TOLERANCE_M = 0.1
+FENCE_BREACH = "Geofence breached"
 
 
 class Autopilot(Protocol):
@@ -245,13 +246,13 @@ class FlightLogic:
         max_hor, max_alt = self.personality.fence_limits(p)
         if view.horizontal_from_home_m > max_hor or view.height_m > max_alt:
             action = self.personality.fence_action(p)
-            if self.failsafe != "fence" and action is not FailsafeAction.NONE:
-                self.failsafe = "fence"
-                self._trigger(action, "Geofence breached")
+            if self.failsafe != FENCE_BREACH:
+                self._trigger(action, FENCE_BREACH)
 
     def _trigger(self, action: FailsafeAction, why: str) -> None:
         if action is FailsafeAction.NONE:
             return
+        self.failsafe = why  # reported as MAV_STATE_CRITICAL until the next arming
         target = (
             self.personality.land_mode() if action is FailsafeAction.LAND else self.personality.hold_mode()
         )
