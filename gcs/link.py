@@ -10,12 +10,13 @@ another system or an exception in a subscriber is counted, never fatal.
 import collections
 import contextlib
 import dataclasses
+import math
 import os
 import threading
 import time
 from collections.abc import Callable, Iterable
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 from gcs.clock import MissionClock
 from gcs.tlog import TlogWriter
@@ -48,6 +49,27 @@ _LEGACY_STREAM_OF = {
     "SIM_STATE": mavlink.MAV_DATA_STREAM_EXTRA1,
     "ATTITUDE_TARGET": mavlink.MAV_DATA_STREAM_EXTRA1,
 }
+
+
+class ModeLike(Protocol):
+    """A flight mode as DO_SET_MODE parameters and the HEARTBEAT custom_mode (gcs.conventions)."""
+
+    name: str
+    params: tuple[float, float, float]
+    custom_mode: int
+
+
+def euler_to_quaternion(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
+    """(w, x, y, z) of ZYX Euler angles, as SET_ATTITUDE_TARGET wants it."""
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    return (
+        cr * cp * cy + sr * sp * sy,
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+    )
 
 
 class CommandError(Exception):
@@ -96,10 +118,14 @@ class LinkCounters:
     foreign: int = 0
     subscriber_errors: int = 0
     sent: int = 0
+    sequence_known: bool = True
 
     @property
     def quality(self) -> float:
-        """Fraction of the vehicle's frames that arrived, from MAVLink sequence numbers."""
+        """Fraction of the vehicle's frames that arrived, from MAVLink sequence numbers (NaN when
+        the client library hides them, as MAVSDK does)."""
+        if not self.sequence_known:
+            return math.nan
         total = self.received + self.lost
         return self.received / total if total else 0.0
 
@@ -110,7 +136,129 @@ class _AckWaiter:
         self.results: collections.deque[int] = collections.deque()
 
 
-class MavlinkLink:
+class TelemetryLink:
+    """The receive side every link backend shares: the latest message of each type, subscribers,
+    COMMAND_ACK waiters, sequence-gap counting, the tlog, and what the vehicle logic reads from
+    the telemetry (mode, armed, landed state, pre-arm). Subclasses own the transport."""
+
+    def __init__(
+        self, name: str, url: str, system_id: int, clock: MissionClock, tlog_path: Path | None
+    ) -> None:
+        self.name = name
+        self.url = url
+        self.system_id = system_id
+        self.clock = clock
+        self.counters = LinkCounters()
+        self._tlog = TlogWriter(tlog_path) if tlog_path is not None else None
+        self._state_lock = threading.Lock()
+        self._subscribers: dict[str, list[Subscriber]] = collections.defaultdict(list)
+        self._latest: dict[str, Message] = {}
+        self._latest_at: dict[str, float] = {}
+        self._ack_waiters: dict[int, list[_AckWaiter]] = collections.defaultdict(list)
+        self._last_seq: int | None = None
+        self._heartbeat_seen = threading.Event()
+        self._last_frame_at: float | None = None
+
+    def subscribe(self, message_type: str, callback: Subscriber) -> None:
+        """Call ``callback(msg)`` on the receive thread for every ``message_type`` from the vehicle."""
+        with self._state_lock:
+            self._subscribers[message_type].append(callback)
+
+    def latest(self, message_type: str) -> Message | None:
+        with self._state_lock:
+            return self._latest.get(message_type)
+
+    def age_s(self, message_type: str) -> float:
+        """Mission seconds since the last ``message_type`` arrived (infinity if never)."""
+        with self._state_lock:
+            at = self._latest_at.get(message_type)
+        return float("inf") if at is None else self.clock.now() - at
+
+    def silence_s(self) -> float:
+        """Mission seconds since any frame from the vehicle arrived (infinity if none ever did).
+
+        Telemetry flows at tens of hertz, so silence is a far quicker and surer sign of a lost link
+        on a lossy radio than missing 1 Hz heartbeats."""
+        at = self._last_frame_at
+        return float("inf") if at is None else self.clock.now() - at
+
+    def wait_heartbeat(self, timeout_s: float) -> Message:
+        if not self.clock.wait(self._heartbeat_seen, timeout_s):
+            raise LinkError(f"{self.name}: no HEARTBEAT from system {self.system_id} on {self.url}")
+        heartbeat = self.latest("HEARTBEAT")
+        assert heartbeat is not None
+        return heartbeat
+
+    def _accept(self, msg: Message) -> None:
+        message_type = msg.get_type()
+        if message_type in ("BAD_DATA", "BAD_SIGNATURE") or msg.get_msgId() < 0:
+            self.counters.bad_frames += 1
+            return
+        if msg.get_srcSystem() != self.system_id:
+            self.counters.foreign += 1
+            return
+        seq = msg.get_seq()
+        if seq is not None:
+            self._count_sequence(seq)
+        else:
+            self.counters.received += 1
+        self._last_frame_at = self.clock.now()
+        frame = msg.get_msgbuf()
+        if self._tlog is not None and frame:
+            self._tlog.write(frame)
+        if message_type == "HEARTBEAT" and msg.get_srcComponent() != AUTOPILOT_COMPONENT_ID:
+            return
+        with self._state_lock:
+            self._latest[message_type] = msg
+            self._latest_at[message_type] = self.clock.now()
+            callbacks = list(self._subscribers.get(message_type, ()))
+            waiters = list(self._ack_waiters.get(msg.command, ())) if message_type == "COMMAND_ACK" else []
+        if message_type == "HEARTBEAT":
+            self._heartbeat_seen.set()
+        for waiter in waiters:
+            waiter.results.append(msg.result)
+            waiter.event.set()
+        for callback in callbacks:
+            try:
+                callback(msg)
+            except Exception:
+                self.counters.subscriber_errors += 1
+
+    def _count_sequence(self, seq: int) -> None:
+        if self._last_seq is not None:
+            self.counters.lost += (seq - self._last_seq - 1) % 256
+        self._last_seq = seq
+        self.counters.received += 1
+
+    def autopilot_type(self, timeout_s: float) -> int:
+        """MAV_AUTOPILOT of the vehicle, from its first HEARTBEAT."""
+        return int(self.wait_heartbeat(timeout_s).autopilot)
+
+    def in_mode(self, mode: ModeLike) -> bool:
+        heartbeat = self.latest("HEARTBEAT")
+        return heartbeat is not None and heartbeat.custom_mode == mode.custom_mode
+
+    def is_armed(self) -> bool:
+        heartbeat = self.latest("HEARTBEAT")
+        return heartbeat is not None and bool(heartbeat.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+
+    def landed_state(self) -> int | None:
+        """MAV_LANDED_STATE from a fresh EXTENDED_SYS_STATE, or None when the vehicle gives none."""
+        state = self.latest("EXTENDED_SYS_STATE")
+        if state is None or self.age_s("EXTENDED_SYS_STATE") > 2.0:
+            return None
+        return int(state.landed_state)
+
+    def prearm_ok(self) -> bool | None:
+        """SYS_STATUS's pre-arm check bit, or None when the vehicle does not report it."""
+        status = self.latest("SYS_STATUS")
+        prearm = mavlink.MAV_SYS_STATUS_PREARM_CHECK
+        if status is None or not status.onboard_control_sensors_present & prearm:
+            return None
+        return bool(status.onboard_control_sensors_health & prearm)
+
+
+class MavlinkLink(TelemetryLink):
     """A link to the vehicle with system id ``system_id`` at pymavlink URL ``url``."""
 
     def __init__(
@@ -125,27 +273,14 @@ class MavlinkLink:
         ack_timeout_s: float = 1.0,
         retries: int = 4,
     ) -> None:
-        self.name = name
-        self.url = url
-        self.system_id = system_id
-        self.clock = clock
+        super().__init__(name, url, system_id, clock, tlog_path)
         self.ack_timeout_s = ack_timeout_s
         self.retries = retries
-        self.counters = LinkCounters()
         self._signing_key = signing_key
-        self._tlog = TlogWriter(tlog_path) if tlog_path is not None else None
         self._conn: Any = None
         self._send_lock = threading.Lock()
-        self._state_lock = threading.Lock()
-        self._subscribers: dict[str, list[Subscriber]] = collections.defaultdict(list)
-        self._latest: dict[str, Message] = {}
-        self._latest_at: dict[str, float] = {}
-        self._ack_waiters: dict[int, list[_AckWaiter]] = collections.defaultdict(list)
-        self._last_seq: int | None = None
         self._stop = threading.Event()
         self._threads: list[threading.Thread] = []
-        self._heartbeat_seen = threading.Event()
-        self._last_frame_at: float | None = None
 
     # -- lifecycle ---------------------------------------------------------------------------------
 
@@ -192,36 +327,6 @@ class MavlinkLink:
 
     # -- receiving ---------------------------------------------------------------------------------
 
-    def subscribe(self, message_type: str, callback: Subscriber) -> None:
-        """Call ``callback(msg)`` on the receive thread for every ``message_type`` from the vehicle."""
-        with self._state_lock:
-            self._subscribers[message_type].append(callback)
-
-    def latest(self, message_type: str) -> Message | None:
-        with self._state_lock:
-            return self._latest.get(message_type)
-
-    def age_s(self, message_type: str) -> float:
-        """Mission seconds since the last ``message_type`` arrived (infinity if never)."""
-        with self._state_lock:
-            at = self._latest_at.get(message_type)
-        return float("inf") if at is None else self.clock.now() - at
-
-    def silence_s(self) -> float:
-        """Mission seconds since any frame from the vehicle arrived (infinity if none ever did).
-
-        Telemetry flows at tens of hertz, so silence is a far quicker and surer sign of a lost link
-        on a lossy radio than missing 1 Hz heartbeats."""
-        at = self._last_frame_at
-        return float("inf") if at is None else self.clock.now() - at
-
-    def wait_heartbeat(self, timeout_s: float) -> Message:
-        if not self.clock.wait(self._heartbeat_seen, timeout_s):
-            raise LinkError(f"{self.name}: no HEARTBEAT from system {self.system_id} on {self.url}")
-        heartbeat = self.latest("HEARTBEAT")
-        assert heartbeat is not None
-        return heartbeat
-
     def _receive_loop(self) -> None:
         while not self._stop.is_set():
             try:
@@ -233,45 +338,9 @@ class MavlinkLink:
             if msg is None:
                 continue
             try:
-                self._dispatch(msg)
+                self._accept(msg)
             except Exception:
                 self.counters.subscriber_errors += 1
-
-    def _dispatch(self, msg: Message) -> None:
-        message_type = msg.get_type()
-        if message_type in ("BAD_DATA", "BAD_SIGNATURE") or msg.get_msgId() < 0:
-            self.counters.bad_frames += 1
-            return
-        if msg.get_srcSystem() != self.system_id:
-            self.counters.foreign += 1
-            return
-        self._count_sequence(msg.get_seq())
-        self._last_frame_at = self.clock.now()
-        if self._tlog is not None:
-            self._tlog.write(msg.get_msgbuf())
-        if message_type == "HEARTBEAT" and msg.get_srcComponent() != AUTOPILOT_COMPONENT_ID:
-            return
-        with self._state_lock:
-            self._latest[message_type] = msg
-            self._latest_at[message_type] = self.clock.now()
-            callbacks = list(self._subscribers.get(message_type, ()))
-            waiters = list(self._ack_waiters.get(msg.command, ())) if message_type == "COMMAND_ACK" else []
-        if message_type == "HEARTBEAT":
-            self._heartbeat_seen.set()
-        for waiter in waiters:
-            waiter.results.append(msg.result)
-            waiter.event.set()
-        for callback in callbacks:
-            try:
-                callback(msg)
-            except Exception:
-                self.counters.subscriber_errors += 1
-
-    def _count_sequence(self, seq: int) -> None:
-        if self._last_seq is not None:
-            self.counters.lost += (seq - self._last_seq - 1) % 256
-        self._last_seq = seq
-        self.counters.received += 1
 
     # -- sending -----------------------------------------------------------------------------------
 
@@ -398,6 +467,23 @@ class MavlinkLink:
                 )
             )
         return [mavlink.enums["MAV_DATA_STREAM"][g].name for g in fallbacks]
+
+    # -- what the vehicle logic asks (the same on every link backend) ----------------------------------
+
+    def set_mode(self, mode: ModeLike) -> None:
+        self.command_long(mavlink.MAV_CMD_DO_SET_MODE, *mode.params)
+
+    def arm(self) -> None:
+        self.command_long(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+
+    def disarm(self) -> None:
+        self.command_long(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0)
+
+    def send_attitude(
+        self, roll_rad: float, pitch_rad: float, yaw_rad: float, yaw_rate_rad_s: float, thrust: float
+    ) -> None:
+        """An attitude setpoint: level-ish roll/pitch, the current yaw, a body yaw rate, thrust."""
+        self.send_attitude_target(euler_to_quaternion(roll_rad, pitch_rad, yaw_rad), yaw_rate_rad_s, thrust)
 
     def send_attitude_target(
         self, quaternion: Iterable[float], body_yaw_rate_rad_s: float, thrust: float

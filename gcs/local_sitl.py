@@ -18,13 +18,14 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-_LINE = re.compile(r"sysid=(\d+)\s+url=(\S+)")
+_LINE = re.compile(r"sysid=(\d+)\s+url=(\S+)(?:\s+mavsdk=(\S+))?")
 
 
 @dataclasses.dataclass(frozen=True)
 class SitlEndpoint:
     system_id: int
-    url: str
+    url: str  # pymavlink
+    mavsdk_url: str | None
 
 
 class LocalSitlError(Exception):
@@ -82,7 +83,7 @@ class LocalSitl:
             self._log.flush()
             match = _LINE.search(line)
             if match:
-                self.endpoints.append(SitlEndpoint(int(match.group(1)), match.group(2)))
+                self.endpoints.append(SitlEndpoint(int(match.group(1)), match.group(2), match.group(3)))
                 if len(self.endpoints) == self.num_vehicles:
                     self._ready.set()
 

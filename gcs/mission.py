@@ -151,6 +151,12 @@ class MissionConfig:
             if vehicle.name in seen_names:
                 raise InvalidValue(f"vehicles[{index}].name", vehicle.name, "a name unique in the mission")
             seen_names.add(vehicle.name)
+            if vehicle.backend is LinkBackend.MAVSDK and (vehicle.signing_key or self.signing_key):
+                raise InvalidValue(
+                    f"vehicles[{index}].backend",
+                    "mavsdk",
+                    "backend 'pymavlink' for a signed link (signing_key)",
+                )
             if self.cruise_alt_m > self.geofence.max_alt_m:
                 raise InvalidValue("cruise_alt_m", self.cruise_alt_m, "an altitude inside the geofence")
             target = self.target_ned(index)

@@ -17,7 +17,7 @@ from gcs.clock import MissionClock
 from gcs.display import LiveTable
 from gcs.link import read_signing_key
 from gcs.local_sitl import LocalSitl, LocalSitlError
-from gcs.mission import SITL, MissionConfig, Personality, SitlConfig
+from gcs.mission import SITL, LinkBackend, MissionConfig, Personality, SitlConfig
 from gcs.orchestrator import FlightTick, Orchestrator
 from gcs.outcome import ExitCode
 from gcs.policy_choice import ChosenPolicy, choose_policy
@@ -78,7 +78,9 @@ def fly_mission(
         if sitl_indices:
             fleet = _start_fleet(mission, sitl_indices, sitl_config, out_dir)
             for i, endpoint in zip(sitl_indices, fleet.wait_ready(60.0), strict=True):
-                urls[i], system_ids[i] = endpoint.url, endpoint.system_id
+                mavsdk_backend = mission.vehicles[i].backend is LinkBackend.MAVSDK
+                urls[i] = endpoint.mavsdk_url if mavsdk_backend and endpoint.mavsdk_url else endpoint.url
+                system_ids[i] = endpoint.system_id
         # an explicit --speedup also applies to vehicles started elsewhere (an external SITL)
         run_speedup = speedup if speedup is not None else (sitl_config.speedup if sitl_indices else 1.0)
         clock = MissionClock(run_speedup)
@@ -94,6 +96,7 @@ def fly_mission(
                 mission.timeouts,
                 out_dir,
                 keys[i],
+                v.backend,
             )
             for i, v in enumerate(mission.vehicles)
         ]

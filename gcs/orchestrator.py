@@ -257,7 +257,7 @@ class Orchestrator:
             roll, pitch, yaw_rate, climb = (float(x) for x in sp)
             tilt = math.acos(max(-1.0, min(1.0, math.cos(roll) * math.cos(pitch))))
             thrust = conventions.thrust(climb, -float(vel[2]), tilt, self.period_s)
-        vehicle.link.send_attitude_target(euler_to_quaternion(roll, pitch, float(euler[2])), yaw_rate, thrust)
+        vehicle.link.send_attitude(roll, pitch, float(euler[2]), yaw_rate, thrust)
         return thrust
 
     # -- phase logic ----------------------------------------------------------------------------------
@@ -377,16 +377,3 @@ class Orchestrator:
             duration_s=self.clock.now() - started,
             interrupted=interrupted,
         )
-
-
-def euler_to_quaternion(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
-    """(w, x, y, z) of ZYX Euler angles, as SET_ATTITUDE_TARGET wants it."""
-    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
-    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
-    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
-    return (
-        cr * cp * cy + sr * sp * sy,
-        sr * cp * cy - cr * sp * sy,
-        cr * sp * cy + sr * cp * sy,
-        cr * cp * sy - sr * sp * cy,
-    )

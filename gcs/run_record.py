@@ -60,6 +60,10 @@ class FlightRecorder:
         self._truth.close()
 
 
+def _finite_or_none(value: float, digits: int) -> float | None:
+    return round(value, digits) if math.isfinite(value) else None
+
+
 def vehicle_summary(vehicle: Vehicle, result: MissionResult) -> dict[str, Any]:
     truth = vehicle.estimator.truth()
     final = (
@@ -84,7 +88,7 @@ def vehicle_summary(vehicle: Vehicle, result: MissionResult) -> dict[str, Any]:
         "failure": vehicle.failure,
         "autopilot": None if vehicle.conventions is None else vehicle.conventions.autopilot.value,
         "gps_fixes_rejected": vehicle.estimator.gps_rejected,
-        "link_quality": round(vehicle.link.counters.quality, 3),
+        "link_quality": _finite_or_none(vehicle.link.counters.quality, 3),
         "stream_fallbacks": vehicle.stream_fallbacks,
     }
 

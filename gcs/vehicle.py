@@ -18,7 +18,8 @@ from gcs.ekf import EkfNoise
 from gcs.estimator import VehicleEstimate, VehicleEstimator
 from gcs.geo import GeoOrigin
 from gcs.link import CommandError, LinkError, MavlinkLink, mavlink
-from gcs.mission import TimeoutsConfig
+from gcs.mavsdk_link import MavsdkLink
+from gcs.mission import LinkBackend, TimeoutsConfig
 
 TELEMETRY_RATES_HZ = {
     "ATTITUDE": 50.0,
@@ -78,6 +79,7 @@ class Vehicle:
         timeouts: TimeoutsConfig,
         run_dir: Path,
         signing_key: bytes | None,
+        backend: LinkBackend = LinkBackend.PYMAVLINK,
         ekf_noise: EkfNoise | None = None,
     ) -> None:
         self.index = index
@@ -85,16 +87,20 @@ class Vehicle:
         self.target_ned = target_ned
         self.clock = clock
         self.timeouts = timeouts
-        self.link = MavlinkLink(
-            name,
-            url,
-            system_id,
-            clock,
-            tlog_path=run_dir / f"{name}.tlog",
-            signing_key=signing_key,
-            ack_timeout_s=timeouts.command_ack_s,
-            retries=timeouts.command_retries,
-        )
+        self.link: MavlinkLink | MavsdkLink
+        if backend is LinkBackend.MAVSDK:
+            self.link = MavsdkLink(name, url, system_id, clock, tlog_path=run_dir / f"{name}.tlog")
+        else:
+            self.link = MavlinkLink(
+                name,
+                url,
+                system_id,
+                clock,
+                tlog_path=run_dir / f"{name}.tlog",
+                signing_key=signing_key,
+                ack_timeout_s=timeouts.command_ack_s,
+                retries=timeouts.command_retries,
+            )
         self.estimator = VehicleEstimator(self.link, origin, ekf_noise)
         self.conventions: Conventions | None = None
         self.phase = Phase.CONNECTING
@@ -145,8 +151,7 @@ class Vehicle:
         """Connect, wait until healthy, set the attitude mode and arm (worker thread)."""
         t = self.timeouts
         self.link.open(t.connect_s)
-        heartbeat = self.link.wait_heartbeat(t.connect_s)
-        self.conventions = conventions_for(heartbeat.autopilot)
+        self.conventions = conventions_for(self.link.autopilot_type(t.connect_s))
         self.set_phase(Phase.WAITING_HEALTHY)
         self.stream_fallbacks = self.link.request_streams(TELEMETRY_RATES_HZ)
         self._read_conventions_params()
@@ -166,17 +171,13 @@ class Vehicle:
         """The EKF has settled and, where SYS_STATUS reports it, the pre-arm check passes."""
         if not self.estimator.settled():
             return False
-        status = self.link.latest("SYS_STATUS")
-        prearm = mavlink.MAV_SYS_STATUS_PREARM_CHECK
-        if status is not None and status.onboard_control_sensors_present & prearm:
-            return bool(status.onboard_control_sensors_health & prearm)
-        return True
+        return self.link.prearm_ok() is not False
 
     def _arm(self, deadline: float) -> None:
         """Arm; a refusal (pre-arm checks still settling) is retried until ``deadline``."""
         while True:
             try:
-                self.link.command_long(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+                self.link.arm()
                 return
             except CommandError as exc:
                 if "refused" not in exc.reason or self.clock.now() > deadline:
@@ -203,9 +204,9 @@ class Vehicle:
         assert self.conventions is not None
         c = self.conventions
         mode = {m.name: m for m in (c.attitude_mode, c.land_mode, c.hold_mode)}[mode_name]
-        self.link.command_long(mavlink.MAV_CMD_DO_SET_MODE, *mode.params)
+        self.link.set_mode(mode)
         self._wait_until(
-            lambda: self._custom_mode() == mode.custom_mode or (done is not None and done()),
+            lambda: self.link.in_mode(mode) or (done is not None and done()),
             self.timeouts.command_ack_s * (self.timeouts.command_retries + 1),
             f"mode {mode.name} in HEARTBEAT",
         )
@@ -217,7 +218,7 @@ class Vehicle:
         self.set_mode_checked(self.conventions.land_mode.name, done=self.is_on_ground)
         self._wait_until(self.is_on_ground, self.timeouts.land_s, "touchdown")
         if self.is_armed():
-            self.link.command_long(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0)
+            self.link.disarm()
         self.phase = Phase.LANDED
 
     def switch_to_hold(self) -> None:
@@ -227,18 +228,13 @@ class Vehicle:
 
     # -- what the vehicle says ----------------------------------------------------------------------
 
-    def _custom_mode(self) -> int | None:
-        heartbeat = self.link.latest("HEARTBEAT")
-        return None if heartbeat is None else heartbeat.custom_mode
-
     def is_armed(self) -> bool:
-        heartbeat = self.link.latest("HEARTBEAT")
-        return heartbeat is not None and bool(heartbeat.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+        return self.link.is_armed()
 
     def is_on_ground(self) -> bool:
-        state = self.link.latest("EXTENDED_SYS_STATE")
-        if state is not None and self.link.age_s("EXTENDED_SYS_STATE") < 2.0:
-            return state.landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND
+        state = self.link.landed_state()
+        if state is not None:
+            return state == mavlink.MAV_LANDED_STATE_ON_GROUND
         return not self.is_armed()
 
     def _wait_until(self, condition: Callable[[], bool], timeout_s: float, what: str) -> None:

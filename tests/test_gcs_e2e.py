@@ -11,7 +11,7 @@ import pytest
 from pymavlink import mavutil
 
 from gcs.lossy_proxy import LossyProxy
-from gcs.mission import MissionConfig, Personality, SitlConfig, load_mission
+from gcs.mission import LinkBackend, MissionConfig, Personality, SitlConfig, load_mission
 from gcs.mission_run import fly_mission
 from gcs.orchestrator import FlightTick
 from gcs.outcome import ExitCode
@@ -131,3 +131,19 @@ def test_a_vehicle_killed_mid_mission_the_rest_finish_and_the_exit_code_says_so(
     assert "link lost" in killed["failure"]
     assert all(v["reached"] and v["failure"] is None for v in others)
     assert not summary["separation_violation"]
+
+
+def test_px4_fleet_with_one_vehicle_on_the_mavsdk_backend(tmp_path: Path) -> None:
+    mission = on_free_ports(load_mission(THREE), Personality.PX4)
+    vehicles = list(mission.vehicles)
+    vehicles[1] = dataclasses.replace(vehicles[1], backend=LinkBackend.MAVSDK)
+    mission = dataclasses.replace(mission, vehicles=tuple(vehicles))
+    code, summary = fly_mission(mission, str(THREE), tmp_path, show_table=False)
+    assert code is ExitCode.SUCCESS, summary
+    assert_mission_met_its_targets(summary, mission)
+    assert summary["vehicles"][1]["link_quality"] is None  # MAVSDK hides sequence numbers
+    log = mavutil.mavlink_connection(str(tmp_path / "uav2.tlog"))  # re-encoded from MAVSDK's fields
+    counts: dict[str, int] = {}
+    while (msg := log.recv_match()) is not None:
+        counts[msg.get_type()] = counts.get(msg.get_type(), 0) + 1
+    assert counts["HIGHRES_IMU"] > 2 * counts["GPS_RAW_INT"] > 0  # the requested 50 Hz vs 10 Hz
