@@ -2,6 +2,7 @@
 ArduPilot SITL uses (GUIDED_NOGPS, arm, SET_ATTITUDE_TARGET with climb-rate thrust), plus
 parameters, commands, pre-arm refusal, lockstep and the robustness counters."""
 
+import math
 import time
 
 import pytest
@@ -56,12 +57,11 @@ def relative_alt_m(conn: mavutil.mavfile) -> float:
     return wait(conn, "GLOBAL_POSITION_INT").relative_alt / 1000.0
 
 
-def fly_attitude(conn: mavutil.mavfile, thrust: float, seconds: float) -> None:
+def fly_attitude(conn: mavutil.mavfile, thrust: float, seconds: float, pitch_rad: float = 0.0) -> None:
+    q = [math.cos(pitch_rad / 2), 0.0, math.sin(pitch_rad / 2), 0.0]
     end = time.monotonic() + seconds
     while time.monotonic() < end:
-        conn.mav.set_attitude_target_send(
-            0, conn.target_system, 1, IGNORE_RATES, [1, 0, 0, 0], 0, 0, 0, thrust
-        )
+        conn.mav.set_attitude_target_send(0, conn.target_system, 1, IGNORE_RATES, q, 0, 0, 0, thrust)
         time.sleep(0.05)
 
 
@@ -103,9 +103,11 @@ def test_guided_nogps_climb_hold_and_timeout(sitl: SitlFleet) -> None:
     fly_attitude(conn, 0.8, 1.0)  # climb at 1.5 m/s for ~5 simulated seconds
     climbed = relative_alt_m(conn)
     assert climbed > 2.0
-    fly_attitude(conn, 0.5, 0.6)  # 0.5 = hold altitude
+    fly_attitude(conn, 0.5, 0.6, pitch_rad=-0.1)  # 0.5 = hold altitude, nose down 0.1 rad
+    drain(conn)
+    assert wait(conn, "ATTITUDE").pitch == pytest.approx(-0.1, abs=0.02)
     held = relative_alt_m(conn)
-    assert abs(held - relative_alt_m(conn)) < 0.3
+    assert abs(held - climbed) < 0.6
     # stop streaming: after GUID_TIMEOUT (3 s) the target goes level, climb 0; the mode stays
     time.sleep(1.5)
     later = relative_alt_m(conn)

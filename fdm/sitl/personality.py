@@ -315,7 +315,9 @@ class Px4Personality(Personality):
         ParamSpec("GF_MAX_HOR_DIST", 50.0, _REAL, "m from home (0 no limit)"),
         ParamSpec("GF_MAX_VER_DIST", 30.0, _REAL, "m above home (0 no limit)"),
         ParamSpec("COM_DISARM_LAND", 2.0, _REAL, "s on the ground before auto-disarm (0 never)"),
-        ParamSpec("MPC_THR_HOVER", 0.5, _REAL, "normalised hover thrust (informational)"),
+        ParamSpec(
+            "MPC_THR_HOVER", 0.5, _REAL, "normalised hover thrust (set from the airframe; informational)"
+        ),
     )
 
     def custom_mode(self, mode: Mode) -> int:

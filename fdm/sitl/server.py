@@ -135,6 +135,8 @@ class SitlFleet:
         autopilot = self.fleet.vehicles[i].autopilot
         physics_hz = round(1.0 / self.fleet.physics_dt_s)
         params = ParamStore(personality, sysid, autopilot.params, {"SIM_RATE_HZ": physics_hz})
+        if "MPC_THR_HOVER" in params.values and "hover_thrust_norm" in autopilot.params:
+            params.values["MPC_THR_HOVER"] = float(autopilot.params["hover_thrust_norm"])
         flight = FlightLogic(personality, autopilot, params.values, float(-self._home_ned[i, 2]))
         telemetry = TelemetryBuilder(mavlink.MAVLink(None), self.home, self._home_ned[i])
         holder: list[Transport] = []
