@@ -46,6 +46,7 @@ class LocalSitl:
         spawn_ne_m: np.ndarray | None,
         log_path: Path,
         endpoint: str | None = None,
+        signing_key_file: str | None = None,
     ) -> None:
         self.num_vehicles = num_vehicles
         self.log_path = log_path
@@ -60,6 +61,8 @@ class LocalSitl:
         ]  # fmt: skip
         if endpoint is not None:
             args += ["--endpoint", endpoint]
+        if signing_key_file is not None:
+            args += ["--signing-key", signing_key_file]
         if spawn_ne_m is not None:
             handle, name = tempfile.mkstemp(prefix="uavnav-spawn-", suffix=".yaml")
             os.close(handle)

@@ -76,7 +76,7 @@ def fly_mission(
     fleet: LocalSitl | None = None
     try:
         if sitl_indices:
-            fleet = _start_fleet(mission, sitl_indices, sitl_config, out_dir)
+            fleet = _start_fleet(mission, sitl_indices, sitl_config, out_dir, source)
             for i, endpoint in zip(sitl_indices, fleet.wait_ready(60.0), strict=True):
                 mavsdk_backend = mission.vehicles[i].backend is LinkBackend.MAVSDK
                 urls[i] = endpoint.mavsdk_url if mavsdk_backend and endpoint.mavsdk_url else endpoint.url
@@ -147,7 +147,15 @@ def _both(first: Callable[[FlightTick], None], second: Callable[[FlightTick], No
     return call
 
 
-def _start_fleet(mission: MissionConfig, indices: list[int], config: SitlConfig, out_dir: Path) -> LocalSitl:
+def _start_fleet(
+    mission: MissionConfig, indices: list[int], config: SitlConfig, out_dir: Path, source: str
+) -> LocalSitl:
+    key_files = {mission.vehicles[i].signing_key or mission.signing_key for i in indices}
+    if len(key_files) > 1:
+        raise UserError(
+            f"{source}: key 'signing_key': the local SITL fleet has one signing key, "
+            f"the mission gives its vehicles {len(key_files)} different ones"
+        )
     spawns = [mission.vehicles[i].spawn_ned_m for i in indices]
     spawn_ne = None if any(s is None for s in spawns) else np.array(spawns, dtype=float)
     o = mission.origin
@@ -160,4 +168,5 @@ def _start_fleet(mission: MissionConfig, indices: list[int], config: SitlConfig,
         spawn_ne_m=spawn_ne,
         log_path=out_dir / "sitl.log",
         endpoint=config.endpoint,
+        signing_key_file=key_files.pop(),
     )

@@ -16,6 +16,7 @@ from gcs.mission_run import fly_mission
 from gcs.orchestrator import FlightTick
 from gcs.outcome import ExitCode
 from gcs.vehicle import Phase
+from uavnav.errors import UserError
 
 ROOT = Path(__file__).resolve().parents[1]
 THREE = ROOT / "configs" / "missions" / "three-uav.yaml"
@@ -147,3 +148,22 @@ def test_px4_fleet_with_one_vehicle_on_the_mavsdk_backend(tmp_path: Path) -> Non
     while (msg := log.recv_match()) is not None:
         counts[msg.get_type()] = counts.get(msg.get_type(), 0) + 1
     assert counts["HIGHRES_IMU"] > 2 * counts["GPS_RAW_INT"] > 0  # the requested 50 Hz vs 10 Hz
+
+
+def test_signed_links_fly_and_mixed_keys_on_one_local_fleet_are_refused(tmp_path: Path) -> None:
+    """The local fleet is started with the mission's key and every link signs with it; a vehicle
+    with a key of its own cannot be on the same local fleet, which is refused before flying."""
+    fleet_key = tmp_path / "fleet.key"
+    fleet_key.write_text("correct horse battery staple\n")
+    wrong_key = tmp_path / "wrong.key"
+    wrong_key.write_text("a" * 64 + "\n")
+    mission = on_free_ports(load_mission(THREE), Personality.ARDUPILOT)
+    mission = dataclasses.replace(mission, signing_key=str(fleet_key))
+    code, summary = fly_mission(mission, str(THREE), tmp_path / "signed", show_table=False)
+    assert code is ExitCode.SUCCESS, summary
+
+    vehicles = list(mission.vehicles)
+    vehicles[2] = dataclasses.replace(vehicles[2], signing_key=str(wrong_key))
+    mission = dataclasses.replace(on_free_ports(mission, Personality.ARDUPILOT), vehicles=tuple(vehicles))
+    with pytest.raises(UserError, match="one signing key"):
+        fly_mission(mission, str(THREE), tmp_path / "mixed", show_table=False)
