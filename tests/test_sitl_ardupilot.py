@@ -115,6 +115,8 @@ def test_guided_nogps_climb_hold_and_timeout(sitl: SitlFleet) -> None:
     drain(conn)
     att = wait(conn, "ATTITUDE")
     assert abs(att.roll) < 0.05 and abs(att.pitch) < 0.05
+    target = wait(conn, "ATTITUDE_TARGET")
+    assert target.thrust == 0.5 and target.q[0] == 1.0  # the level, hold-altitude target it flies
     assert wait(conn, "HEARTBEAT").custom_mode == GUIDED_NOGPS
     assert wait(conn, "EXTENDED_SYS_STATE").landed_state == M.MAV_LANDED_STATE_IN_AIR
     assert command(conn, M.MAV_CMD_COMPONENT_ARM_DISARM, 0) != M.MAV_RESULT_ACCEPTED  # no disarm in flight

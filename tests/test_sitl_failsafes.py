@@ -147,3 +147,34 @@ def test_command_int_and_set_mode_message() -> None:
         assert gcs.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 2.0) == M.MAV_RESULT_FAILED  # not armed
     finally:
         sitl.stop()
+
+
+def test_default_stream_rates_and_consistent_positions() -> None:
+    sitl, gcs = make("px4")
+    try:
+        gcs.run(0.02)
+        gcs.received.clear()
+        gcs.run(3.0)
+        counts: dict[str, int] = {}
+        for msg in gcs.received:
+            counts[msg.get_type()] = counts.get(msg.get_type(), 0) + 1
+        assert counts["HEARTBEAT"] == 3
+        assert counts["SYS_STATUS"] == 3
+        assert counts["ATTITUDE"] == counts["GLOBAL_POSITION_INT"] == counts["SIM_STATE"] == 30
+        assert counts["EXTENDED_SYS_STATE"] == 6 and counts["HOME_POSITION"] in (1, 2)
+        gpi = next(m for m in reversed(gcs.received) if m.get_type() == "GLOBAL_POSITION_INT")
+        sim = next(m for m in reversed(gcs.received) if m.get_type() == "SIM_STATE")
+        assert sim.lat_int == gpi.lat and sim.lon_int == gpi.lon
+        status = next(m for m in reversed(gcs.received) if m.get_type() == "SYS_STATUS")
+        assert status.onboard_control_sensors_health & M.MAV_SYS_STATUS_PREARM_CHECK
+    finally:
+        sitl.stop()
+    sitl, gcs = make("ardupilot")
+    try:
+        gcs.command(M.MAV_CMD_DO_SET_MODE, 1, ArduCopterMode.LAND)  # not armable in LAND
+        gcs.received.clear()
+        gcs.run(1.0)
+        status = next(m for m in gcs.received if m.get_type() == "SYS_STATUS")
+        assert not status.onboard_control_sensors_health & M.MAV_SYS_STATUS_PREARM_CHECK
+    finally:
+        sitl.stop()

@@ -173,6 +173,14 @@ class FlightLogic:
         if self.personality.guidance(self.mode) is Guidance.EXTERNAL:
             self.takeoff_target_m = None  # a new target overrides a guided takeoff (ArduPilot)
 
+    def target_timed_out(self, now_s: float) -> bool:
+        """True while an ArduPilot-style guided mode flies level because its target went stale."""
+        if self.personality.setpoint_needs_stream or self.setpoint is None or not self.autopilot.armed:
+            return False
+        if self.personality.guidance(self.mode) is not Guidance.EXTERNAL or self.takeoff_target_m is not None:
+            return False
+        return now_s - self.setpoint.received_s > self.params[self.personality.setpoint_timeout_param]
+
     def gcs_heartbeat(self, now_s: float) -> None:
         self.last_gcs_heartbeat_s = now_s
 

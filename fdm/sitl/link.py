@@ -161,6 +161,8 @@ class VehicleLink:
     def stream(self, snapshot: Snapshot) -> None:
         """Send whatever telemetry and status text is due at ``snapshot.time_s``."""
         self._snapshot = snapshot
+        if self.flight.target_timed_out(snapshot.time_s):  # ATTITUDE_TARGET shows what is flown
+            self.telemetry.set_target((1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 0.5, self.telemetry.target_mask)
         while self.flight.statustext:
             severity, text = self.flight.statustext.popleft()
             self.send(self.codec.statustext_encode(severity, text.encode("utf-8")[:MAX_STATUSTEXT]))
