@@ -37,3 +37,17 @@ def make_inprocess_fleet(config: Any) -> Any:
         return Fleet(config.num_agents, fleet_config)
     except FdmConfigError as error:
         raise ConfigError(f"fleet world: {error}") from None
+
+
+def make_mavlink_fleet(config: Any, urls: list[str]) -> Any:
+    """A ``gcs`` MAVLink fleet backend over a running ``uavnav sitl --lockstep`` fleet at ``urls``
+    (one pymavlink URL per vehicle, in system id order, as ``uavnav sitl`` prints them)."""
+    from gcs.link import CommandError, LinkError
+    from gcs.mavlink_backend import LockstepError, MavlinkFleetBackend
+
+    if len(urls) != config.num_agents:
+        raise ConfigError(f"--mavlink: {len(urls)} vehicle URLs for a world of {config.num_agents} agents")
+    try:
+        return MavlinkFleetBackend(urls, config.control_hz, config.physics_hz, config.telemetry_hz)
+    except (CommandError, LinkError, LockstepError, ValueError) as error:
+        raise ConfigError(f"--mavlink: {error}") from None

@@ -12,6 +12,9 @@ For training run directories (from 'uavnav train'): mean training reward (Fig 6.
 per 1000 episodes over training (6.2), training collisions against N (6.3), test-time collisions
 against N averaged over --test-runs evaluation runs of each run's model (6.4), and the
 trajectories of each run's best- and worst-reward test episodes (6.5-6.8).
+For fleet-world run directories: Sec. 6.2's figures instead (Figs 6.9-6.15: training reward,
+test-time collisions of each model over --test-runs runs, pitch and yaw of an evaluation episode,
+current vs target Q, policy and value loss, 3D trajectories).
 A flight log (a directory holding flight.csv, or the file itself) is drawn by the flight plots.
 
 examples:
@@ -60,7 +63,18 @@ def run(args: argparse.Namespace) -> int:
         for path in flight_logs:
             written.extend(plot_flight_log(path, args.out))
     if run_dirs:
-        written.extend(_plot_runs(run_dirs, args))
+        from uavnav.commands.fleet_run_plots import is_fleet_run, plot_fleet_runs
+
+        fleet_runs = [p for p in run_dirs if is_fleet_run(p)]
+        if fleet_runs:
+            if args.test_runs < 1 or args.test_episodes < 1:
+                raise UserError("--test-runs and --test-episodes must be >= 1")
+            written.extend(
+                plot_fleet_runs(fleet_runs, args.out, args.test_runs, args.test_episodes, args.seed)
+            )
+        particle_runs = [p for p in run_dirs if p not in fleet_runs]
+        if particle_runs:
+            written.extend(_plot_runs(particle_runs, args))
     for path in written:
         print(path)
     return 0

@@ -21,6 +21,8 @@ examples:
   uavnav train --config particle-n3-safe-maddpg          a shipped config by name
   uavnav train --config configs/train/particle-n5-maddpg.yaml --out runs
   uavnav train --resume runs/particle-n5-maddpg-20260101-120000
+  uavnav train --config fleet-n3-safe-maddpg --mavlink tcp:127.0.0.1:5760,tcp:127.0.0.1:5770,...
+      the same fleet config through a running 'uavnav sitl --vehicles 3 --lockstep'
 """
 
 
@@ -40,6 +42,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="where new run directories go (default: runs)",
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar (e.g. in logs)")
+    parser.add_argument(
+        "--mavlink",
+        metavar="URL,...",
+        help="fleet world only: train through a running 'uavnav sitl --lockstep' fleet (one pymavlink URL "
+        "per vehicle, comma-separated, as it prints them) instead of the in-process fdm.Fleet",
+    )
 
 
 def make_env(config: Any, num_worlds: int) -> Any:
@@ -54,6 +62,20 @@ def make_env(config: Any, num_worlds: int) -> Any:
     from uavnav.envs.fleet import FleetEnv
 
     return FleetEnv(config.env, make_inprocess_fleet(config.env))
+
+
+def make_mavlink_env(config: Any, urls: str) -> Any:
+    """The fleet world of a ``TrainConfig`` over MAVLink, through ``gcs.mavlink_backend``."""
+    from uavnav.commands.fleet_backends import make_mavlink_fleet
+    from uavnav.envs.fleet import FleetEnv
+    from uavnav.errors import UserError
+    from uavnav.training_config import WorldKind
+
+    if config.world is not WorldKind.FLEET:
+        raise UserError(f"--mavlink: the {config.world.value} world has no vehicles; it needs world: fleet")
+    return FleetEnv(
+        config.env, make_mavlink_fleet(config.env, [u.strip() for u in urls.split(",") if u.strip()])
+    )
 
 
 def _config_name(path: Path) -> str:
@@ -79,13 +101,13 @@ def run(args: argparse.Namespace) -> int:
         if not config_path.is_file():
             raise UserError(f"{args.resume}: not a run directory (no {CONFIG_FILE})")
         config, _ = load_train_config(str(config_path))
-        trainer = Trainer.resume(config, lambda b: make_env(config, b), args.resume)
+        trainer = Trainer.resume(config, _env_factory(config, args.mavlink), args.resume)
     else:
         config, path = load_train_config(args.config)
         stamp = datetime.datetime.now(datetime.UTC).strftime("%Y%m%d-%H%M%S")
         run_dir = args.out / f"{path.stem}-{stamp}"
         trainer = Trainer.start(
-            config, lambda b: make_env(config, b), run_dir, config_name=_config_name(path)
+            config, _env_factory(config, args.mavlink), run_dir, config_name=_config_name(path)
         )
     print(f"run directory: {trainer.run_dir}")
     summary = trainer.run(show_progress=not args.no_progress)
@@ -98,3 +120,9 @@ def run(args: argparse.Namespace) -> int:
         f"model {summary.run_dir / 'model.pt'}"
     )
     return 0
+
+
+def _env_factory(config: Any, mavlink_urls: str | None) -> Any:
+    if mavlink_urls is None:
+        return lambda b: make_env(config, b)
+    return lambda _b: make_mavlink_env(config, mavlink_urls)

@@ -1,0 +1,80 @@
+"""Training in the 3D fleet world: a Safe-MADDPG smoke run on the in-process JSBSim fleet, the same
+config through a lockstep SITL fleet over MAVLink (``uavnav train --mavlink``), and the shipped
+fleet configs."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fdm.sitl.server import SitlConfig, SitlFleet
+from uavnav.cli import main
+from uavnav.commands.fleet_backends import fleet_config_for
+from uavnav.marl.run_dir import read_metrics
+from uavnav.policy import load_model
+from uavnav.training_config import WorldKind, load_train_config, shipped_config_names
+
+TINY = """\
+algorithm: safe-maddpg
+world: fleet
+env: {num_agents: 2, control_hz: 5.0, episode_length: 8, reward: shaped}
+seed: 2
+learner: {batch_size: 16, warmup_transitions: 16, steps_per_update: 2, buffer_size: 500, hidden: [16, 16]}
+exploration: {episodes: 3, exploration_episodes: 2, init_noise_scale: 0.3}
+safety: {random_walk_episodes: 2, horizon_steps: 2, updates: 10, batch_size: 16, inputs: all_observations}
+log_interval_episodes: 1
+checkpoint_interval_episodes: 3
+"""
+
+
+@pytest.fixture
+def tiny_config(tmp_path: Path) -> Path:
+    path = tmp_path / "fleet-tiny.yaml"
+    path.write_text(TINY, encoding="utf-8")
+    return path
+
+
+def _only_run(out: Path) -> Path:
+    (run_dir,) = out.iterdir()
+    return run_dir
+
+
+def test_safe_maddpg_smoke_run_on_the_in_process_fleet(tiny_config: Path, tmp_path: Path) -> None:
+    out = tmp_path / "runs"
+    assert main(["train", "--config", str(tiny_config), "--out", str(out), "--no-progress"]) == 0
+    run_dir = _only_run(out)
+    rows = read_metrics(run_dir)
+    assert [r["episodes"] for r in rows] == [1, 2, 3]
+    assert rows[-1]["updates"] > 0 and np.isfinite(rows[-1]["critic_loss"])
+    model = load_model(str(run_dir / "model.pt"))
+    assert model.spec.world == "fleet" and model.safety is not None
+    assert model.info["safety_fit_mse"] is not None
+
+
+def test_the_same_config_trains_through_a_lockstep_sitl_fleet(tiny_config: Path, tmp_path: Path) -> None:
+    config, _ = load_train_config(str(tiny_config))
+    sitl = SitlConfig(
+        num_vehicles=2, lockstep=True, endpoint="tcp:127.0.0.1:0", fleet=fleet_config_for(config.env)
+    )
+    out = tmp_path / "runs"
+    with SitlFleet(sitl) as server:
+        urls = ",".join(e.url for e in server.endpoints)
+        args = ["train", "--config", str(tiny_config), "--out", str(out), "--no-progress", "--mavlink", urls]
+        assert main(args) == 0
+        assert server.lockstep_step > 8  # the last episode: its ascent, then its 8 policy steps, in lockstep
+    rows = read_metrics(_only_run(out))
+    assert [r["episodes"] for r in rows] == [1, 2, 3]
+
+
+def test_mavlink_with_a_particle_config_is_one_line_error(tmp_path: Path, capsys) -> None:
+    config = tmp_path / "particle.yaml"
+    config.write_text("algorithm: maddpg\nworld: particle\n", encoding="utf-8")
+    assert main(["train", "--config", str(config), "--out", str(tmp_path), "--mavlink", "tcp:x:1"]) == 2
+    assert "--mavlink" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("name", [n for n in shipped_config_names() if n.startswith("fleet-")])
+def test_shipped_fleet_configs_load(name: str) -> None:
+    config, _ = load_train_config(name)
+    assert config.world is WorldKind.FLEET
+    assert config.env.arena_half_m == 5.0 and config.env.cruise_alt_m == 1.0
