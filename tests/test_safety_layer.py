@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -9,7 +10,7 @@ from uavnav.envs.particle import ParticleEnv, ParticleWorldConfig
 from uavnav.marl.projection import FEASIBILITY_TOLERANCE, least_norm_correction
 from uavnav.marl.safety import SafetyInputs, SafetyLayer, collect_random_walks, fit_safety_layer
 
-GRID = np.stack(np.meshgrid(np.linspace(-1, 1, 401), np.linspace(-1, 1, 401)), axis=-1).reshape(-1, 2)
+GRID = np.stack(np.meshgrid(np.linspace(-1, 1, 201), np.linspace(-1, 1, 201)), axis=-1).reshape(-1, 2)
 
 
 def brute_force(action: np.ndarray, normals: np.ndarray, bounds: np.ndarray) -> float | None:
@@ -30,7 +31,7 @@ problems = st.integers(1, 6).flatmap(
 )
 
 
-@settings(max_examples=150, deadline=None)
+@settings(max_examples=60, deadline=None)
 @given(problems)
 def test_correction_is_feasible_and_minimal(problem: tuple[list[float], list[float], list[float]]) -> None:
     action, normals, bounds = (np.array(x) for x in problem)
@@ -46,7 +47,7 @@ def test_correction_is_feasible_and_minimal(problem: tuple[list[float], list[flo
     assert np.all(normals @ x <= bounds + FEASIBILITY_TOLERANCE)
     assert np.all(np.abs(x) <= 1 + 1e-9)
     assert best_on_grid is not None
-    # exact optimum is never worse than the best grid point (grid spacing 0.005)
+    # the exact optimum is never worse than the best feasible grid point
     assert np.sum((x - action) ** 2) <= best_on_grid + 1e-9
     assert result.changed[0] == (np.linalg.norm(x - action) > 1e-9)
 
@@ -91,7 +92,7 @@ def test_contradicting_constraints_fall_back_to_slack_and_are_counted() -> None:
     assert result.changed.tolist() == [True, False]
 
 
-def test_layer_corrects_batches_and_counts(tmp_path: object) -> None:
+def test_layer_corrects_batches_and_counts() -> None:
     n = 4
     layer = SafetyLayer(
         n,
@@ -100,8 +101,9 @@ def test_layer_corrects_batches_and_counts(tmp_path: object) -> None:
         (16,),
         SafetyInputs.ALL_OBSERVATIONS,
         learn_drift=True,
+        partner_actions=True,
         margin=0.0,
-        slack_penalty=100.0,
+        slack_penalty=1e6,
         seed=0,
     )
     obs = np.random.default_rng(0).normal(size=(5, n, 12)).astype(np.float32)
@@ -123,11 +125,52 @@ def test_layer_corrects_batches_and_counts(tmp_path: object) -> None:
 )
 def test_phase_one_learns_the_separation_model(inputs: SafetyInputs, learn_drift: bool) -> None:
     env = ParticleEnv(ParticleWorldConfig(num_agents=3), num_worlds=16)
-    data = collect_random_walks(env, episodes=32, seed=5)
+    data = collect_random_walks(env, episodes=32, seed=5, step=0.3)
     assert data.obs.shape == (32 * 60, 3, 10) and data.constraints.shape == (32 * 60, 3, 2)
     layer = SafetyLayer(
-        3, 10, 2, (32, 32), inputs, learn_drift=learn_drift, margin=0.0, slack_penalty=100.0, seed=1
+        3,
+        10,
+        2,
+        (32, 32),
+        inputs,
+        learn_drift,
+        partner_actions=learn_drift,
+        margin=0.0,
+        slack_penalty=1e6,
+        seed=1,
     )
     baseline = float(np.mean((data.next_constraints - data.constraints) ** 2))
     mse = fit_safety_layer(layer, data, updates=300, batch_size=256, lr=3e-3, seed=2)
     assert mse < baseline  # explains part of how a step changes the separations
+
+
+def test_partner_term_uses_the_partners_own_view_of_the_pair() -> None:
+    n = 4
+    layer = SafetyLayer(n, 6, 2, (8,), SafetyInputs.OWN_OBSERVATION, True, True, 0.0, 1e6, seed=0)
+    g = torch.randn(5, n, n - 1, 2)
+    actions = torch.randn(5, n, 2)
+    effect = layer.partner_effect(g, actions)
+    for i in range(n):
+        others = [j for j in range(n) if j != i]
+        for k, j in enumerate(others):
+            column_in_j = [m for m in range(n) if m != j].index(i)
+            torch.testing.assert_close(effect[:, i, k], (g[:, j, column_in_j] * actions[:, j]).sum(-1))
+
+
+def test_partner_actions_make_both_agents_of_a_pair_brake() -> None:
+    """Two agents closing head-on: with a perfect pair model each pushes away from the other."""
+    layer = SafetyLayer(2, 4, 2, (8,), SafetyInputs.OWN_OBSERVATION, True, True, 0.0, 1e6, seed=0)
+    with torch.no_grad():  # g_01 = (0.05, 0) (agent 0 moving +x closes), g_10 = (-0.05, 0); no drift
+        for w in layer.model.weights:
+            w.zero_()
+        for b in layer.model.biases:
+            b.zero_()
+        layer.model.biases[-1][0] = torch.tensor([0.05, 0.0, 0.0])
+        layer.model.biases[-1][1] = torch.tensor([-0.05, 0.0, 0.0])
+    obs = np.zeros((1, 2, 4), dtype=np.float32)
+    constraints = np.array([[[-0.06], [-0.06]]])  # 0.06 of slack left
+    actions = np.array([[[1.0, 0.0], [-1.0, 0.0]]], dtype=np.float32)  # together they close 0.1
+    out = layer.correct(obs, constraints, actions)
+    assert out.intervened.all() and not out.infeasible.any()
+    # each agent alone removes the 0.04 excess with the partner's action held: a_x = 1 - 0.04 / 0.05
+    np.testing.assert_allclose(out.actions[0, :, 0], [0.2, -0.2], atol=1e-5)

@@ -116,7 +116,7 @@ def load_model(name_or_path: str) -> LoadedModel:
     policy = ActorPolicy(checkpoint.spec, checkpoint.actors, Activation(activation_name))
     safety = None if checkpoint.safety is None else SafetyLayer.from_dict(checkpoint.safety)
     return LoadedModel(
-        name=path.stem,
+        name=path.parent.name if path.stem == "model" else path.stem,
         algorithm=checkpoint.algorithm,
         spec=checkpoint.spec,
         policy=policy,
@@ -128,18 +128,19 @@ def load_model(name_or_path: str) -> LoadedModel:
 
 
 def _scripted_model(num_agents: int) -> LoadedModel:
+    from uavnav.contract import fleet_spec
     from uavnav.envs.fleet import FleetEnvConfig
     from uavnav.scripted import ScriptedHeadingPolicy
 
     config = FleetEnvConfig(num_agents=num_agents)
-    env_spec = _fleet_spec(config)
+    env_spec = fleet_spec(num_agents, config.contract)
     return LoadedModel(
         name=f"fleet-n{num_agents}-scripted",
         algorithm="scripted",
         spec=env_spec,
         policy=ScriptedHeadingPolicy(env_spec),
         safety=None,
-        config={"algorithm": "scripted", "world": "fleet", "env": {"num_agents": num_agents}},
+        config={"world": "fleet", "env": {"num_agents": num_agents}},
         source=None,
         info={},
     )
@@ -161,7 +162,7 @@ def list_models() -> list[ModelInfo]:
         checkpoint = load_checkpoint(path)
         infos.append(
             ModelInfo(
-                name=path.stem,
+                name=path.parent.name if path.stem == "model" else path.stem,
                 world=checkpoint.spec.world,
                 num_agents=checkpoint.spec.num_agents,
                 algorithm=checkpoint.algorithm,

@@ -96,12 +96,15 @@ class SafetyConfig:
     """Phase 1 of Algorithm 1 (used by ``safe-maddpg``) and the correction's settings."""
 
     random_walk_episodes: int = setting(1000, ge=1)
+    random_walk_step: float = setting(0.3, ge=0)  # std of the per-step change of a random-walk action
+    horizon_steps: int = setting(1, ge=1)  # constraints are predicted this many steps ahead (thesis: 1)
     updates: int = setting(5000, ge=1)
     batch_size: int = setting(1024, ge=1)
     lr: float = setting(1e-3, gt=0)
     hidden: tuple[int, ...] = (64, 64)
     inputs: SafetyInputs = SafetyInputs.OWN_OBSERVATION
     learn_drift: bool = False
+    partner_actions: bool = False
     margin: float = setting(0.0, ge=0)
     slack_penalty: float = setting(1e6, gt=0)
 
@@ -136,12 +139,17 @@ def world_schema(kind: WorldKind) -> type:
     return FleetEnvConfig
 
 
+def world_config_from_mapping(world: WorldKind, env: object, source: str) -> Any:
+    """The typed config of ``world`` from its ``env:`` mapping; errors name keys as ``env.KEY``."""
+    env_raw = env if isinstance(env, dict) else to_mapping(env)
+    section = dataclasses.make_dataclass("EnvSection", [("env", world_schema(world))])
+    return from_mapping(section, {"env": env_raw}, source=source).env
+
+
 def train_config_from_mapping(data: object, source: str) -> TrainConfig:
     """Build a :class:`TrainConfig` from parsed YAML (or a checkpoint's stored config)."""
     config = from_mapping(TrainConfig, data, source=source)
-    env_raw = config.env if isinstance(config.env, dict) else to_mapping(config.env)
-    section = dataclasses.make_dataclass("EnvSection", [("env", world_schema(config.world))])
-    env = from_mapping(section, {"env": env_raw}, source=source).env
+    env = world_config_from_mapping(config.world, config.env, source)
     if config.world is WorldKind.FLEET and config.num_worlds != 1:
         raise ConfigError(
             f"{source}: key 'num_worlds': got {config.num_worlds}, expected 1 for the fleet world"

@@ -39,12 +39,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     import torch
 
-    from uavnav.commands.train_cmd import make_env
+    from uavnav.commands.train_cmd import make_world
     from uavnav.contract import check_spec
     from uavnav.errors import UserError
     from uavnav.evaluation import evaluate
     from uavnav.policy import load_model
-    from uavnav.training_config import WorldKind, load_train_config, train_config_from_mapping
+    from uavnav.training_config import WorldKind, load_train_config, world_config_from_mapping
 
     torch.set_num_threads(1)
     if args.episodes < 1:
@@ -59,10 +59,15 @@ def run(args: argparse.Namespace) -> int:
     model = load_model(source)
     if args.config is not None:
         config, _ = load_train_config(args.config)
+        world, env_config = config.world, config.env
     else:
-        config = train_config_from_mapping(model.config, source=f"{source} (stored config)")
-    worlds = min(args.worlds, args.episodes) if config.world is WorldKind.PARTICLE else 1
-    env = make_env(config, worlds)
+        stored = model.config
+        world = WorldKind(stored.get("world", WorldKind.PARTICLE.value))
+        env_config = world_config_from_mapping(
+            world, stored.get("env", {}), source=f"{source} (stored config)"
+        )
+    worlds = min(args.worlds, args.episodes) if world is WorldKind.PARTICLE else 1
+    env = make_world(world, env_config, worlds)
     check_spec(model.spec, env.spec, source)
     report = evaluate(model, env, args.episodes, args.seed)
     if args.json:

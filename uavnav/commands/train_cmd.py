@@ -50,18 +50,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def make_env(config: Any, num_worlds: int) -> Any:
-    """The world a training config names, with ``num_worlds`` parallel copies."""
+def make_world(world: Any, env_config: Any, num_worlds: int) -> Any:
+    """A world (a ``WorldKind``) from its typed config; the fleet world has one copy on ``fdm.Fleet``."""
     from uavnav.training_config import WorldKind
 
-    if config.world is WorldKind.PARTICLE:
+    if world is WorldKind.PARTICLE:
         from uavnav.envs.particle import ParticleEnv
 
-        return ParticleEnv(config.env, num_worlds)
+        return ParticleEnv(env_config, num_worlds)
     from uavnav.commands.fleet_backends import make_inprocess_fleet
     from uavnav.envs.fleet import FleetEnv
 
-    return FleetEnv(config.env, make_inprocess_fleet(config.env))
+    return FleetEnv(env_config, make_inprocess_fleet(env_config))
+
+
+def make_env(config: Any, num_worlds: int) -> Any:
+    """The world a ``TrainConfig`` names, with ``num_worlds`` parallel copies."""
+    return make_world(config.world, config.env, num_worlds)
 
 
 def make_mavlink_env(config: Any, urls: str) -> Any:

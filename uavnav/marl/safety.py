@@ -4,16 +4,20 @@ thesis Algorithm 1, lines 1-17 (phase 1, learning) and 23-24 (phase 2, correctin
 Constraints: for agent i, one per other agent j, c_ij = min_separation - |p_j - p_i| (safe when
 <= 0), from :func:`uavnav.contract.separation_constraints` via the world's ``constraint_values()``.
 
-Phase 1 drives the world with random actions and records (o, a, c, c_next). Per agent a network
+Phase 1 drives the world with random-walk actions and records (o, a, c, c_next). Per agent a network
 g_i(o_i; w_i) outputs one sensitivity vector per constraint, trained by least squares so that
-c_next ~ c + g(o)^T a (Algorithm 1 line 13). With ``learn_drift`` the same network also outputs a
-drift term h(o), c_next ~ c + h(o) + g(o)^T a: a world whose agents have momentum changes the
-separation even when a = 0, which the thesis's model cannot represent (h = 0 is the thesis's form).
+c_next ~ c + g(o)^T a (Algorithm 1 line 13). Three options extend the thesis's form (all off by
+default, all on in the shipped tuned configs), because in a world with momentum most of a
+separation's change does not come from the agent's own action:
 
-Each g_i reads agent i's own observation o_i (Algorithm 1 line 11), or with
-``SafetyInputs.ALL_OBSERVATIONS`` the joint observation (every agent's o_j, i.e. the state s of
-Dalal et al.'s g(s; w) and thesis Sec. 3.3). The joint input sees the other agents' velocities, which
-drive most of a separation's change in a world with momentum; o_i alone cannot predict it.
+- ``learn_drift``: the network also outputs a drift h(o), c_next ~ c + h(o) + g(o)^T a;
+- ``SafetyInputs.ALL_OBSERVATIONS``: g_i reads the joint observation (the state s of Dalal et al.'s
+  g(s; w) and thesis Sec. 3.3), which holds the other agents' velocities; o_i alone does not;
+- ``partner_actions``: the model of pair (i, j) also has the partner's term, c_ij_next ~ c_ij + h_ij +
+  g_ij^T a_i + g_ji^T a_j (one separation, seen from both sides); agent i's correction holds the
+  partners' proposed actions fixed, so each agent of a closing pair corrects for both.
+
+Phase 1 may also pair c_t with c_{t+k} under an action held for k steps (``horizon``).
 
 Phase 2 replaces each agent's action a by the least-norm a* with c + h + g^T a* <= -margin for every
 constraint and |a*| <= 1, solved exactly by :func:`uavnav.marl.projection.least_norm_correction`
@@ -62,6 +66,7 @@ class SafetyLayer:
         hidden: tuple[int, ...],
         inputs: SafetyInputs,
         learn_drift: bool,
+        partner_actions: bool,
         margin: float,
         slack_penalty: float,
         seed: int,
@@ -72,6 +77,13 @@ class SafetyLayer:
         self.hidden = hidden
         self.inputs = inputs
         self.learn_drift = learn_drift
+        self.partner_actions = partner_actions
+        others = [[j for j in range(num_agents) if j != i] for i in range(num_agents)]
+        # constraint k of agent i is the pair (i, j = others[i][k]); in row j that pair is column i'
+        self._partner_row = torch.tensor(others, dtype=torch.long).reshape(num_agents, num_agents - 1)
+        self._partner_col = torch.tensor(
+            [[others[j].index(i) for j in others[i]] for i in range(num_agents)], dtype=torch.long
+        ).reshape(num_agents, num_agents - 1)
         self.margin = margin
         self.slack_penalty = slack_penalty
         self.num_constraints = num_agents - 1
@@ -89,19 +101,30 @@ class SafetyLayer:
         drift = out[..., -1] if self.learn_drift else torch.zeros_like(out[..., -1])
         return out[..., :-1], drift
 
+    def partner_effect(self, g: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        """g_ji^T a_j (..., N, N-1): what the partner j's action does to each pair (i, j)."""
+        g_partner = g[..., self._partner_row, self._partner_col, :]
+        return torch.einsum("...nkd,...nkd->...nk", g_partner, actions[..., self._partner_row, :])
+
     def predict_next(
         self, obs: torch.Tensor, constraints: torch.Tensor, actions: torch.Tensor
     ) -> torch.Tensor:
-        """c_next predicted = c + h(o) + g(o)^T a, shape (..., N, N-1)."""
+        """c_next predicted = c + h + g_ij^T a_i (+ g_ji^T a_j with ``partner_actions``), (..., N, N-1)."""
         g, drift = self.sensitivities(obs)
-        return constraints + drift + torch.einsum("...nkd,...nd->...nk", g, actions)
+        predicted = constraints + drift + torch.einsum("...nkd,...nd->...nk", g, actions)
+        if self.partner_actions:
+            predicted = predicted + self.partner_effect(g, actions)
+        return predicted
 
     @torch.no_grad()
     def correct(self, obs: np.ndarray, constraints: np.ndarray, actions: np.ndarray) -> SafetyCorrection:
         """The least-norm safe actions for observations (..., N, obs_dim), constraints (..., N, N-1)."""
         lead = actions.shape[:-1]
         g, drift = self.sensitivities(torch.as_tensor(obs, dtype=torch.float32))
-        bounds = -(constraints + drift.numpy() + self.margin)
+        offset = drift
+        if self.partner_actions:  # each agent corrects its own action, the partners' held as proposed
+            offset = offset + self.partner_effect(g, torch.as_tensor(actions, dtype=torch.float32))
+        bounds = -(constraints + offset.numpy() + self.margin)
         k, d = self.num_constraints, self.action_dim
         result = least_norm_correction(
             actions.reshape(-1, d), g.numpy().reshape(-1, k, d), bounds.reshape(-1, k), self.slack_penalty
@@ -121,6 +144,7 @@ class SafetyLayer:
             "hidden": list(self.hidden),
             "inputs": self.inputs.value,
             "learn_drift": self.learn_drift,
+            "partner_actions": self.partner_actions,
             "margin": self.margin,
             "slack_penalty": self.slack_penalty,
             "model": self.model.state_dict(),
@@ -135,6 +159,7 @@ class SafetyLayer:
             tuple(data["hidden"]),
             SafetyInputs(data["inputs"]),
             data["learn_drift"],
+            data["partner_actions"],
             data["margin"],
             data["slack_penalty"],
             seed=0,
@@ -143,19 +168,32 @@ class SafetyLayer:
         return layer
 
 
-def collect_random_walks(env: MultiAgentEnv, episodes: int, seed: int) -> SafetyDataset:
-    """Algorithm 1 lines 2-8: drive ``env`` with uniform random actions for at least ``episodes`` episodes."""
+def collect_random_walks(
+    env: MultiAgentEnv, episodes: int, seed: int, step: float, horizon: int = 1
+) -> SafetyDataset:
+    """Algorithm 1 lines 2-8: drive ``env`` by random walks in action space for ``>= episodes`` episodes.
+
+    Each agent's action starts uniform in [-1, 1]^2 and then moves by N(0, step^2), clipped to the
+    box. Unlike independent uniform actions, which average out and keep agents slow, a walk holds a
+    direction for a while, so the data also covers the fast approaches a trained policy flies.
+
+    With ``horizon`` k > 1 an action is held for k steps and a sample pairs c_t with c_{t+k}: the
+    layer then learns, and the correction enforces, the separation k steps ahead if the corrected
+    action were held. With momentum, one step is often too short to brake (thesis form: k = 1).
+    """
     rng = np.random.default_rng(seed)
+    shape = (env.num_worlds, env.num_agents, 2)
     rows: list[tuple[np.ndarray, ...]] = []
     rounds = -(-episodes // env.num_worlds)
     for round_index in range(rounds):
         obs = env.reset(seed=seed + round_index)
-        for _ in range(env.episode_length):
-            constraints = env.constraint_values()
-            actions = rng.uniform(-1.0, 1.0, size=(env.num_worlds, env.num_agents, 2)).astype(np.float32)
-            result = env.step(actions)
-            rows.append((obs, actions, constraints, env.constraint_values()))
-            obs = result.obs
+        actions = rng.uniform(-1.0, 1.0, size=shape)
+        for _ in range(env.episode_length // horizon):
+            start_obs, start_constraints = obs, env.constraint_values()
+            for _ in range(horizon):
+                obs = env.step(actions.astype(np.float32)).obs
+            rows.append((start_obs, actions, start_constraints, env.constraint_values()))
+            actions = np.clip(actions + step * rng.standard_normal(shape), -1.0, 1.0)
     return SafetyDataset(*(np.concatenate(column).astype(np.float32) for column in zip(*rows, strict=True)))
 
 

@@ -257,12 +257,17 @@ class Trainer:
             s.hidden,
             s.inputs,
             s.learn_drift,
+            s.partner_actions,
             s.margin,
             s.slack_penalty,
             seed=self.config.seed + 1,
         )
         data = collect_random_walks(
-            self.env, s.random_walk_episodes, seed=TRAINING_SEED_BASE + self.config.seed
+            self.env,
+            s.random_walk_episodes,
+            seed=TRAINING_SEED_BASE + self.config.seed,
+            step=s.random_walk_step,
+            horizon=s.horizon_steps,
         )
         mse = fit_safety_layer(layer, data, s.updates, s.batch_size, s.lr, seed=self.config.seed + 2)
         return layer, mse

@@ -1,0 +1,31 @@
+# Tuned preset (not the thesis defaults, which are the schema defaults): 32 parallel worlds, one
+# update per vectorised step, smaller learning rates, ReLU networks.
+# Proportional prioritized replay: alpha 0.6, beta 0.4 annealed to 1.
+# See docs/results-particle.md.
+algorithm: per-maddpg
+world: particle
+env: {num_agents: 7}
+seed: 1
+num_worlds: 32
+learner:
+  actor_lr: 0.001
+  critic_lr: 0.001
+  tau: 0.01
+  gamma: 0.95
+  hidden: [64, 64]
+  activation: relu
+  batch_size: 512
+  buffer_size: 300000
+  steps_per_update: 1
+  updates_per_round: 1
+  warmup_transitions: 4096
+exploration:
+  episodes: 9600
+  exploration_episodes: 8000
+  init_noise_scale: 0.4
+  final_noise_scale: 0.0
+per:
+  alpha: 0.6
+  beta_start: 0.4
+log_interval_episodes: 320
+checkpoint_interval_episodes: 1600
