@@ -26,6 +26,7 @@ class ScriptedHeadingPolicy:
     fold_radius_m = 1.0  # closer than this to the target, fly backwards rather than turn around
     avoid_radius_m = 1.2
     avoid_gain_m_s2 = 2.0
+    swerve = 1.0  # sideways share of the avoidance push
 
     def __init__(self, spec: ObsActionSpec) -> None:
         if spec.world != "fleet":
@@ -70,7 +71,11 @@ class ScriptedHeadingPolicy:
         return np.stack([pitch_action, yaw_action], axis=-1)
 
     def _avoidance(self, others: np.ndarray) -> np.ndarray:
-        """Horizontal push (..., 2) away from neighbours closer than ``avoid_radius_m``."""
+        """Horizontal push (..., 2) away from neighbours closer than ``avoid_radius_m``, with a
+        sideways part to the right of the line to each neighbour so that two vehicles meeting
+        head-on pass each other on the left instead of braking into a stand-off."""
         gap = np.linalg.norm(others, axis=-1, keepdims=True)
+        towards = others / np.maximum(gap, 1e-6)
+        to_the_right = np.stack([-towards[..., 1], towards[..., 0]], axis=-1)  # NED: north -> east
         strength = self.avoid_gain_m_s2 * np.clip(1.0 - gap / self.avoid_radius_m, 0.0, None)
-        return -np.sum(others / np.maximum(gap, 1e-6) * strength, axis=-2)
+        return np.sum((self.swerve * to_the_right - towards) * strength, axis=-2)
