@@ -167,3 +167,56 @@ def test_signed_links_fly_and_mixed_keys_on_one_local_fleet_are_refused(tmp_path
     mission = dataclasses.replace(on_free_ports(mission, Personality.ARDUPILOT), vehicles=tuple(vehicles))
     with pytest.raises(UserError, match="one signing key"):
         fly_mission(mission, str(THREE), tmp_path / "mixed", show_table=False)
+
+
+def test_ctrl_c_lands_every_vehicle_and_exits_130(tmp_path: Path) -> None:
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    import yaml
+
+    text = yaml.safe_load(THREE.read_text())
+    text["sitl"] = {
+        "personality": "ardupilot",
+        "speedup": SPEEDUP,
+        "seed": 4,
+        "endpoint": f"tcp:127.0.0.1:{free_port()}",
+    }
+    mission_path = tmp_path / "mission.yaml"
+    mission_path.write_text(yaml.safe_dump(text))
+    out = tmp_path / "run"
+    process = subprocess.Popen(
+        [sys.executable, "-m", "uavnav", "gcs", "--mission", str(mission_path), "--out", str(out), "--quiet"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        deadline = time.monotonic() + 60
+        while not _airborne(out / "flight.csv"):  # wait for the event, not for a time
+            assert process.poll() is None and time.monotonic() < deadline, process.communicate()
+            time.sleep(0.1)
+        process.send_signal(signal.SIGINT)
+        _, stderr = process.communicate(timeout=60)
+    finally:
+        if process.poll() is None:
+            process.kill()
+    assert process.returncode == 130, stderr
+    assert "Traceback" not in stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["exit_reason"] == "interrupted"
+    assert [v["final_phase"] for v in summary["vehicles"]] == ["landed"] * 3
+
+
+def _airborne(flight_csv: Path) -> bool:
+    from uavnav.flight_log import read_flight_log
+
+    if not flight_csv.exists() or flight_csv.stat().st_size < 2000:
+        return False
+    try:
+        down = read_flight_log(flight_csv).columns["down_m"]
+    except Exception:  # a half-written last line
+        return False
+    return bool((down < -0.5).any())

@@ -43,6 +43,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quiet", action="store_true", help="no live fleet table")
 
 
+def _interrupt_on_sigterm() -> None:
+    """SIGTERM and SIGINT both mean "land everyone and stop" (Ctrl-C even when the shell started
+    us with SIGINT ignored, as background jobs are)."""
+    import signal
+
+    def interrupt(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, interrupt)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
 def run(args: argparse.Namespace) -> int:
     from gcs.mission import Personality, load_mission
     from gcs.mission_run import default_run_dir, fly_mission
@@ -51,6 +63,7 @@ def run(args: argparse.Namespace) -> int:
     if args.speedup is not None and args.speedup <= 0:
         raise UserError(f"--speedup: got {args.speedup}, expected a number > 0")
     mission = load_mission(args.mission)
+    _interrupt_on_sigterm()
     out_dir = args.out or default_run_dir()
     code, summary = fly_mission(
         mission,
