@@ -78,3 +78,29 @@ def test_shipped_fleet_configs_load(name: str) -> None:
     config, _ = load_train_config(name)
     assert config.world is WorldKind.FLEET
     assert config.env.arena_half_m == 5.0 and config.env.cruise_alt_m == 1.0
+
+
+def test_ekf_observations_see_the_estimate_while_rewards_stay_on_the_truth() -> None:
+    from uavnav.commands.fleet_backends import make_inprocess_fleet
+    from uavnav.envs.fleet import FleetEnv, FleetEnvConfig
+
+    common = {"num_agents": 2, "control_hz": 5.0, "episode_length": 10, "sensors": True, "reward": "shaped"}
+    truth_env = FleetEnv(FleetEnvConfig(**common), make_inprocess_fleet(FleetEnvConfig(**common)))
+    ekf_config = FleetEnvConfig(**common, observations="ekf")
+    ekf_env = FleetEnv(ekf_config, make_inprocess_fleet(ekf_config))
+    actions = np.random.default_rng(5).uniform(-1, 1, size=(10, 1, 2, 2)).astype(np.float32)
+    truth_env.reset(seed=4)
+    ekf_env.reset(seed=4)
+    for a in actions:
+        truth_step, ekf_step = truth_env.step(a), ekf_env.step(a)
+        np.testing.assert_allclose(ekf_step.positions, truth_step.positions, atol=1e-9)
+        np.testing.assert_allclose(ekf_step.rewards, truth_step.rewards, atol=1e-9)
+    position_error_m = np.abs(ekf_step.obs[..., :3] - truth_step.obs[..., :3]) * ekf_config.arena_half_m
+    assert 0.0 < position_error_m.max() < 1.0  # the estimate: close to the truth, never equal to it
+
+
+def test_ekf_observations_need_the_sensors(tmp_path: Path, capsys) -> None:
+    config = tmp_path / "bad.yaml"
+    config.write_text("algorithm: maddpg\nworld: fleet\nenv: {observations: ekf}\n", encoding="utf-8")
+    assert main(["train", "--config", str(config), "--out", str(tmp_path)]) == 2
+    assert "observations" in capsys.readouterr().err

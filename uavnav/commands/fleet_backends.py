@@ -29,14 +29,20 @@ def fleet_config_for(config: Any) -> Any:
 
 
 def make_inprocess_fleet(config: Any) -> Any:
-    """An ``fdm.Fleet`` of ``config.num_agents`` JSBSim vehicles for a ``FleetEnvConfig``."""
+    """An ``fdm.Fleet`` of ``config.num_agents`` JSBSim vehicles for a ``FleetEnvConfig`` (wrapped in
+    ``gcs.estimated_fleet.EstimatedFleet`` when the world observes through the EKF)."""
     from fdm import FdmConfigError, Fleet
 
     fleet_config = fleet_config_for(config)
     try:
-        return Fleet(config.num_agents, fleet_config)
+        fleet = Fleet(config.num_agents, fleet_config)
     except FdmConfigError as error:
         raise ConfigError(f"fleet world: {error}") from None
+    if config.observations != "ekf":
+        return fleet
+    from gcs.estimated_fleet import EstimatedFleet
+
+    return EstimatedFleet(fleet, config.control_hz, config.telemetry_hz)
 
 
 def make_mavlink_fleet(config: Any, urls: list[str]) -> Any:

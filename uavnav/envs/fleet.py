@@ -83,12 +83,16 @@ class FleetEnvConfig:
     physics_hz: float = setting(200.0, gt=0)
     telemetry_hz: float = setting(20.0, gt=0)
     sensors: bool = False  # sample the fleet's sensor models (the env itself flies on truth)
+    # "ekf": observations from the GCS's EKF on the noisy sensors (gcs.estimated_fleet; needs sensors)
+    observations: Literal["truth", "ekf"] = "truth"
     wind_north_m_s: float = 0.0
     wind_east_m_s: float = 0.0
     turbulence: Literal["none", "milspec"] = "none"
     turbulence_severity: int = setting(3, ge=1, le=7)
 
     def __post_init__(self) -> None:
+        if self.observations == "ekf" and not self.sensors:
+            raise InvalidValue("observations", self.observations, "'truth' unless sensors is true")
         if self.spawn_margin_m >= self.arena_half_m:
             expected = f"a number < arena_half_m ({self.arena_half_m})"
             raise InvalidValue("spawn_margin_m", self.spawn_margin_m, expected)
@@ -281,7 +285,8 @@ class FleetEnv:
             self._state = self._backend.step(self._setpoints)
 
     def _observations(self) -> np.ndarray:
-        state = self.state
+        # a backend that estimates (gcs.estimated_fleet) reports truth plus what the GCS would see
+        state = getattr(self.state, "estimate", self.state)
         return fleet_observations(
             state.pos_ned, state.vel_ned, state.rates_body, state.euler_rad[:, 2], self._targets, self._params
         )
