@@ -6,11 +6,11 @@ It satisfies ``uavnav.backend.FleetBackend`` structurally (``num_vehicles``, ``c
 
 Timing: physics (and the autopilot, inside JSBSim's FCS) at ``physics_hz``; collisions, crash
 rules and the autopilot mode machine at ``telemetry_hz``; GPS fixes at ``gps_hz``; IMU, baro and
-heading whenever :meth:`Fleet.sensors` is called. The
-vehicles do not interact physically, so between two telemetry ticks each JSBSim instance is run
-on its own for the whole interval (lockstep at telemetry granularity); the Python cost per
-physics tick is one ``run()`` call per vehicle, which is what keeps the fleet near the bare
-JSBSim loop (``tools/bench_fleet.py``, ``docs/fdm.md``).
+heading whenever :meth:`Fleet.sensors` is called. The vehicles do not interact physically, so
+between two telemetry ticks each JSBSim instance is run on its own for the whole interval
+(lockstep at telemetry granularity); the Python cost per physics tick is one ``run()`` call per
+vehicle, which is what keeps the fleet near the bare JSBSim loop (``tools/bench_fleet.py``,
+``docs/fdm.md``).
 
 Frames: positions are local NED around ``home`` (the down axis is minus the height of the CG
 above the ground, so a vehicle resting on its feet has a small negative z).
@@ -268,7 +268,8 @@ class Fleet:
                 self._telemetry_update()
 
     def truth(self) -> FleetTruth:
-        pos, vel, euler, rates, force = self._read_state()
+        """The true state now (fresh arrays, the caller may keep or change them)."""
+        pos, vel, euler, rates, force = (a.copy() for a in self._read_state())
         return FleetTruth(
             time_s=self.time_s,
             pos_ned=pos,

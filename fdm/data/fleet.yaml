@@ -14,7 +14,7 @@ crash_speed_m_s: 3.0
 crash_tilt_rad: 1.2
 flip_tilt_rad: 2.0
 geofence_m: 1000.0
-sensors_enabled: true
+sensors_enabled: true        # false: no GPS fixes (IMU, baro, heading are computed when read)
 sensors:
   gps_hz: 10.0
   gps_latency_s: 0.1
