@@ -111,3 +111,20 @@ def test_mismatched_backend_is_a_config_error() -> None:
 def test_pettingzoo_parallel_api() -> None:
     env = PettingZooParallelEnv(_env(dataclasses.replace(SHORT, episode_length=6)), seed=0)
     parallel_api_test(env, num_cycles=20)
+
+
+def test_record_to_writes_a_flight_log_of_the_episode(tmp_path) -> None:
+    from uavnav.flight_log import FlightLogWriter, read_flight_log
+
+    env = _env(dataclasses.replace(SHORT, num_agents=2, episode_length=5))
+    with FlightLogWriter(tmp_path) as log:
+        env.record_to(log)
+        env.reset(seed=0)
+        for _ in range(5):
+            env.step(np.zeros((1, 2, 2)))
+    flight = read_flight_log(tmp_path)
+    assert flight.vehicles == [0, 1]
+    v0 = flight.for_vehicle(0)
+    assert v0["time_s"].size == 6  # the state after the ascent, then five steps
+    np.testing.assert_allclose(v0["target_down_m"], -SHORT.cruise_alt_m)
+    assert np.isfinite(v0["pitch_sp_rad"]).all() and np.isfinite(v0["r_rad_s"]).all()

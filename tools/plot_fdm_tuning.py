@@ -105,16 +105,13 @@ def scripted_episode(out: Path) -> list[Path]:
     config = FleetEnvConfig(num_agents=3)
     env = FleetEnv(config, make_inprocess_fleet(config))
     policy = ScriptedHeadingPolicy(env.spec)
-    obs = env.reset(0)
     log_dir = out / "fdm_scripted_log"
     with FlightLogWriter(log_dir) as log:
-        log.write_state(env.state, setpoints=env.setpoints, targets_ned=env.targets[0])
+        env.record_to(log)
+        obs = env.reset(0)
         for _ in range(config.episode_length):
             result = env.step(policy.act(obs))
             obs = result.obs
-            log.write_state(
-                env.state, setpoints=env.setpoints, targets_ned=env.targets[0], reached=result.reached[0]
-            )
     paths = plot_flight_log(log_dir, out)
     renamed = [p.rename(p.with_name(p.name.replace("flight_", "fdm_scripted_"))) for p in paths]
     (log_dir / "flight.csv").unlink()

@@ -46,6 +46,7 @@ from uavnav.contract import (
 )
 from uavnav.envs.base import StepResult
 from uavnav.errors import ConfigError
+from uavnav.flight_log import FlightLogWriter
 
 _MAX_SPAWN_DRAWS = 1000
 
@@ -148,6 +149,7 @@ class FleetEnv:
         self._touching = np.zeros((n, n), dtype=bool)
         self._setpoints = AttitudeSetpoints(np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n))
         self._t = config.episode_length
+        self._log: FlightLogWriter | None = None
 
     # -- MultiAgentEnv --------------------------------------------------------------------------
 
@@ -199,6 +201,10 @@ class FleetEnv:
     def steps_taken(self) -> int:
         return self._t
 
+    def record_to(self, log: FlightLogWriter | None) -> None:
+        """Write every policy step (and the state after each ascent) to ``log``; None stops."""
+        self._log = log
+
     def reset(self, seed: int) -> np.ndarray:
         """Spawn on the ground, draw targets at cruise altitude, fly the ascent; observations (1, N, D)."""
         cfg = self._config
@@ -218,6 +224,7 @@ class FleetEnv:
         self._distance = _norm(self._targets - state.pos_ned)
         self._touching = metrics.contacts(state.pos_ned, cfg.collision_distance_m)
         self._t = 0
+        self._write_log(self._distance <= cfg.reach_radius_m)
         return self._observations()[None]
 
     def step(self, actions: np.ndarray) -> StepResult:
@@ -252,6 +259,7 @@ class FleetEnv:
         rewards = rewards - cfg.collision_penalty * partners
         self._distance = distance
         self._touching = touching
+        self._write_log(reached)
         return StepResult(
             obs=self._observations()[None],
             rewards=rewards[None],
@@ -283,6 +291,11 @@ class FleetEnv:
             climb = altitude_hold_climb_rate(altitude, self._params)
             self._setpoints = AttitudeSetpoints(zeros, zeros, zeros, climb)
             self._state = self._backend.step(self._setpoints)
+
+    def _write_log(self, reached: np.ndarray) -> None:
+        if self._log is not None:
+            log, targets = self._log, self._targets
+            log.write_state(self.state, setpoints=self._setpoints, targets_ned=targets, reached=reached)
 
     def _observations(self) -> np.ndarray:
         # a backend that estimates (gcs.estimated_fleet) reports truth plus what the GCS would see
