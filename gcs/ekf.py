@@ -57,6 +57,7 @@ class PositionEkf:
     def __init__(self, noise: EkfNoise | None = None) -> None:
         self.noise = noise or EkfNoise()
         self._ekf = ExtendedKalmanFilter(dim_x=STATE_DIM, dim_z=3)
+        self._ekf.x = np.zeros(STATE_DIM)  # a flat state vector throughout (filterpy defaults to a column)
         self.initialised = False
         self.accepted = 0
         self.rejected = 0

@@ -14,7 +14,7 @@ import numpy as np
 
 from gcs.ekf import EkfNoise, PositionEkf, rotation_body_to_ned
 from gcs.geo import GeoOrigin
-from gcs.link import MavlinkLink, Message
+from gcs.link import Message, TelemetryLink
 
 _STANDARD_PRESSURE_HPA = 1013.25
 _MAX_PREDICT_STEP_S = 0.25
@@ -41,13 +41,15 @@ class VehicleTruth:
     pos_ned: np.ndarray
     vel_ned: np.ndarray
     euler_rad: np.ndarray
+    rates_body: np.ndarray
 
 
 class VehicleEstimator:
     """Owns one vehicle's EKF; fed on the link's receive thread, read by the control loop."""
 
-    def __init__(self, link: MavlinkLink, origin: GeoOrigin, noise: EkfNoise | None = None) -> None:
+    def __init__(self, link: TelemetryLink, origin: GeoOrigin, noise: EkfNoise | None = None) -> None:
         self._origin = origin
+        self._noise = noise
         self._ekf = PositionEkf(noise)
         self._lock = threading.Lock()
         self._euler = np.zeros(3)
@@ -67,6 +69,18 @@ class VehicleEstimator:
             ("SIM_STATE", self._on_sim_state),
         ):
             link.subscribe(kind, handler)
+
+    def reset(self, known_pos_ned: np.ndarray | None = None) -> None:
+        """Forget everything (a simulated fleet was reset). With ``known_pos_ned`` (where the vehicle
+        was placed) the EKF starts there; otherwise the next GPS fix initialises it."""
+        with self._lock:
+            self._ekf = PositionEkf(self._noise)
+            if known_pos_ned is not None:
+                self._ekf.initialise(np.asarray(known_pos_ned, dtype=float))
+            self._have_attitude = False
+            self._last_imu_s = None
+            self._truth = None
+            self._squared_errors.clear()
 
     # -- what the orchestrator reads -----------------------------------------------------------------
 
@@ -159,6 +173,7 @@ class VehicleEstimator:
             pos_ned=self._origin.to_ned(lat, lon, msg.alt),
             vel_ned=np.array([msg.vn, msg.ve, msg.vd]),
             euler_rad=np.array([msg.roll, msg.pitch, msg.yaw]),
+            rates_body=np.array([msg.xgyro, msg.ygyro, msg.zgyro]),
         )
         with self._lock:
             self._truth = truth

@@ -14,7 +14,7 @@ import math
 import os
 import threading
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -130,10 +130,12 @@ class LinkCounters:
         return self.received / total if total else 0.0
 
 
-class _AckWaiter:
+class AckWaiter:
+    """COMMAND_ACKs for one command id as they arrive: (result, result_param2) in order."""
+
     def __init__(self) -> None:
         self.event = threading.Event()
-        self.results: collections.deque[int] = collections.deque()
+        self.results: collections.deque[tuple[int, int]] = collections.deque()
 
 
 class TelemetryLink:
@@ -154,7 +156,7 @@ class TelemetryLink:
         self._subscribers: dict[str, list[Subscriber]] = collections.defaultdict(list)
         self._latest: dict[str, Message] = {}
         self._latest_at: dict[str, float] = {}
-        self._ack_waiters: dict[int, list[_AckWaiter]] = collections.defaultdict(list)
+        self._ack_waiters: dict[int, list[AckWaiter]] = collections.defaultdict(list)
         self._last_seq: int | None = None
         self._heartbeat_seen = threading.Event()
         self._last_frame_at: float | None = None
@@ -216,7 +218,7 @@ class TelemetryLink:
         if message_type == "HEARTBEAT":
             self._heartbeat_seen.set()
         for waiter in waiters:
-            waiter.results.append(msg.result)
+            waiter.results.append((msg.result, getattr(msg, "result_param2", 0)))
             waiter.event.set()
         for callback in callbacks:
             try:
@@ -371,48 +373,35 @@ class MavlinkLink(TelemetryLink):
             )
             self.clock.wait(self._stop, 1.0)
 
-    def command_long(self, command: int, *params: float) -> None:
-        """Send COMMAND_LONG and wait for MAV_RESULT_ACCEPTED, retrying on silence.
-
-        IN_PROGRESS extends the wait; TEMPORARILY_REJECTED is retried; any other refusal raises
-        :class:`CommandError` at once, as does silence after every retry.
-        """
-        args = [float(p) for p in params] + [0.0] * (7 - len(params))
-        name = command_name(command)
-        waiter = _AckWaiter()
+    @contextlib.contextmanager
+    def ack_wait(self, command: int) -> Iterator[AckWaiter]:
+        """Register an ACK wait for ``command`` for the duration of the block (before sending)."""
+        waiter = AckWaiter()
         with self._state_lock:
             self._ack_waiters[command].append(waiter)
         try:
-            last = "was never acknowledged"
-            for attempt in range(self.retries + 1):
-                self.send(
-                    self.mav.command_long_encode(
-                        self.system_id, AUTOPILOT_COMPONENT_ID, command, min(attempt, 255), *args
-                    )
-                )
-                outcome = self._await_result(waiter)
-                if outcome == mavlink.MAV_RESULT_ACCEPTED:
-                    return
-                if outcome is None:
-                    last = f"was not acknowledged after {attempt + 1} tries"
-                    continue
-                if outcome == mavlink.MAV_RESULT_TEMPORARILY_REJECTED:
-                    last = "was temporarily rejected on every try"
-                    self.clock.sleep(self.ack_timeout_s / 2)
-                    continue
-                raise CommandError(self.name, name, f"refused: {result_name(outcome)}")
-            raise CommandError(self.name, name, last)
+            yield waiter
         finally:
             with self._state_lock:
                 self._ack_waiters[command].remove(waiter)
 
-    def _await_result(self, waiter: _AckWaiter) -> int | None:
-        deadline = self.clock.now() + self.ack_timeout_s
+    def send_command(self, command: int, *params: float, confirmation: int = 0) -> None:
+        """Send one COMMAND_LONG without waiting (use inside :meth:`ack_wait`)."""
+        args = [float(p) for p in params] + [0.0] * (7 - len(params))
+        self.send(
+            self.mav.command_long_encode(
+                self.system_id, AUTOPILOT_COMPONENT_ID, command, min(confirmation, 255), *args
+            )
+        )
+
+    def await_ack(self, waiter: AckWaiter, timeout_s: float) -> tuple[int, int] | None:
+        """The next final ACK (IN_PROGRESS extends the wait) as (result, result_param2), or None."""
+        deadline = self.clock.now() + timeout_s
         while True:
             while waiter.results:
                 result = waiter.results.popleft()
-                if result == mavlink.MAV_RESULT_IN_PROGRESS:
-                    deadline = self.clock.now() + self.ack_timeout_s
+                if result[0] == mavlink.MAV_RESULT_IN_PROGRESS:
+                    deadline = self.clock.now() + timeout_s
                     continue
                 return result
             waiter.event.clear()
@@ -420,6 +409,31 @@ class MavlinkLink(TelemetryLink):
                 continue
             if not self.clock.wait(waiter.event, deadline - self.clock.now()):
                 return None
+
+    def command_long(self, command: int, *params: float) -> None:
+        """Send COMMAND_LONG and wait for MAV_RESULT_ACCEPTED, retrying on silence.
+
+        IN_PROGRESS extends the wait; TEMPORARILY_REJECTED is retried; any other refusal raises
+        :class:`CommandError` at once, as does silence after every retry.
+        """
+        name = command_name(command)
+        with self.ack_wait(command) as waiter:
+            last = "was never acknowledged"
+            for attempt in range(self.retries + 1):
+                self.send_command(command, *params, confirmation=attempt)
+                ack = self.await_ack(waiter, self.ack_timeout_s)
+                if ack is None:
+                    last = f"was not acknowledged after {attempt + 1} tries"
+                    continue
+                outcome = ack[0]
+                if outcome == mavlink.MAV_RESULT_ACCEPTED:
+                    return
+                if outcome == mavlink.MAV_RESULT_TEMPORARILY_REJECTED:
+                    last = "was temporarily rejected on every try"
+                    self.clock.sleep(self.ack_timeout_s / 2)
+                    continue
+                raise CommandError(self.name, name, f"refused: {result_name(outcome)}")
+            raise CommandError(self.name, name, last)
 
     def read_param(self, name: str, timeout_s: float) -> float | None:
         """A parameter's value via PARAM_REQUEST_READ (retried), or None if it never came.

@@ -47,6 +47,7 @@ class LocalSitl:
         log_path: Path,
         endpoint: str | None = None,
         signing_key_file: str | None = None,
+        lockstep: bool = False,
     ) -> None:
         self.num_vehicles = num_vehicles
         self.log_path = log_path
@@ -63,6 +64,8 @@ class LocalSitl:
             args += ["--endpoint", endpoint]
         if signing_key_file is not None:
             args += ["--signing-key", signing_key_file]
+        if lockstep:
+            args.append("--lockstep")
         if spawn_ne_m is not None:
             handle, name = tempfile.mkstemp(prefix="uavnav-spawn-", suffix=".yaml")
             os.close(handle)
