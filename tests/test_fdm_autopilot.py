@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from fdm import Fleet
+from fdm import Fleet, FleetConfig
 from fdm.autopilot import Mode
 
 PITCH_STEP_RAD = np.radians(10.0)
@@ -113,3 +113,19 @@ def test_attitude_wins_over_full_thrust_and_integrators_do_not_wind_up() -> None
     ap.set_attitude_target(0.0, 0.0, 0.0, climb_rate_m_s=0.0)
     roll = _record(fleet, "attitude/phi-rad", 200)
     assert roll.min() > -0.02 and abs(roll[-1]) < 0.01  # back to level without a wound-up overshoot
+
+
+def test_yaw_has_the_lowest_priority_so_big_yaw_steps_keep_altitude_and_level() -> None:
+    fleet = Fleet(1, FleetConfig(airframe="f450"))  # the F450 has little yaw authority to spare
+    fleet.reset(np.array([[0.0, 0.0, -1.0]]), np.zeros(1), seed=3)
+    ap = fleet.vehicles[0].autopilot
+    altitudes, tilts = [], []
+    for yaw_rate in (3.0, -3.0, 0.0):
+        ap.set_attitude_target(0.0, 0.0, yaw_rate, climb_rate_m_s=0.0)
+        for _ in range(30):
+            fleet.advance(10)
+            truth = fleet.truth()
+            altitudes.append(truth.altitude_m[0])
+            tilts.append(np.max(np.abs(truth.euler_rad[0, :2])))
+    assert max(altitudes) < 1.05 and min(altitudes) > 0.8
+    assert max(tilts) < np.radians(3.0)

@@ -8,10 +8,12 @@
   Thrust units are "thrust-norm": a fraction of one motor's maximum thrust; the ESC command is its
   square root, since a propeller's thrust grows with the square of its speed and the BLDC motor's
   speed with its voltage.
-  Mixer: when a motor saturates, the differential (attitude) part is kept and the collective is
-  moved, scaled down only if the differential part alone spans more than the full range (attitude
-  priority over thrust). Integrators hold while the mixer saturates (anti-windup) and reset while
-  ap/integrator-reset is negative (on the ground, disarmed).
+  Mixer priorities: roll and pitch, then collective, then yaw. When a motor saturates, the roll and
+  pitch part is kept and the collective is moved (the roll/pitch part is scaled down only if it
+  alone spans more than the full range): attitude priority over thrust. Yaw gets what room is
+  left, so a large yaw command can neither tilt the vehicle nor change its thrust. Integrators
+  hold while the mixer saturates (anti-windup) and reset while ap/integrator-reset is negative
+  (on the ground, disarmed).
 
   Inputs (set by fdm.autopilot): ap/armed, ap/roll-cmd-rad, ap/pitch-cmd-rad, ap/yaw-rate-cmd-rps,
   ap/vertical-mode (0 collective, 1 climb rate, 2 altitude), ap/thrust-cmd-norm,
@@ -266,40 +268,27 @@
   </channel>
 
   <channel name="ap_mixer">
+    <!-- Roll and pitch first: their differential part d_i, its spread, and the collective moved
+         so that every motor stays within [idle, 1] with it kept (scaled only if it alone spans
+         more than the range). -->
     <fcs_function name="ap/d0">
       <function>
-        <sum>
-          <product><property>ap/mix/m0-roll</property><property>ap/roll-unit</property></product>
-          <product><property>ap/mix/m0-pitch</property><property>ap/pitch-unit</property></product>
-          <product><property>ap/mix/m0-yaw</property><property>ap/yaw-unit</property></product>
-        </sum>
+        <sum><product><property>ap/mix/m0-roll</property><property>ap/roll-unit</property></product><product><property>ap/mix/m0-pitch</property><property>ap/pitch-unit</property></product></sum>
       </function>
     </fcs_function>
     <fcs_function name="ap/d1">
       <function>
-        <sum>
-          <product><property>ap/mix/m1-roll</property><property>ap/roll-unit</property></product>
-          <product><property>ap/mix/m1-pitch</property><property>ap/pitch-unit</property></product>
-          <product><property>ap/mix/m1-yaw</property><property>ap/yaw-unit</property></product>
-        </sum>
+        <sum><product><property>ap/mix/m1-roll</property><property>ap/roll-unit</property></product><product><property>ap/mix/m1-pitch</property><property>ap/pitch-unit</property></product></sum>
       </function>
     </fcs_function>
     <fcs_function name="ap/d2">
       <function>
-        <sum>
-          <product><property>ap/mix/m2-roll</property><property>ap/roll-unit</property></product>
-          <product><property>ap/mix/m2-pitch</property><property>ap/pitch-unit</property></product>
-          <product><property>ap/mix/m2-yaw</property><property>ap/yaw-unit</property></product>
-        </sum>
+        <sum><product><property>ap/mix/m2-roll</property><property>ap/roll-unit</property></product><product><property>ap/mix/m2-pitch</property><property>ap/pitch-unit</property></product></sum>
       </function>
     </fcs_function>
     <fcs_function name="ap/d3">
       <function>
-        <sum>
-          <product><property>ap/mix/m3-roll</property><property>ap/roll-unit</property></product>
-          <product><property>ap/mix/m3-pitch</property><property>ap/pitch-unit</property></product>
-          <product><property>ap/mix/m3-yaw</property><property>ap/yaw-unit</property></product>
-        </sum>
+        <sum><product><property>ap/mix/m3-roll</property><property>ap/roll-unit</property></product><product><property>ap/mix/m3-pitch</property><property>ap/pitch-unit</property></product></sum>
       </function>
     </fcs_function>
     <fcs_function name="ap/d-max">
@@ -312,92 +301,84 @@
         <min><property>ap/d0</property><property>ap/d1</property><property>ap/d2</property><property>ap/d3</property></min>
       </function>
     </fcs_function>
-    <!-- Scale of the differential part: 1 unless it alone spans more than the usable range. -->
     <fcs_function name="ap/d-scale">
       <function>
-        <min>
-          <value>1</value>
-          <quotient>
-            <difference><value>1</value><property>ap/airframe/idle-thrust-norm</property></difference>
-            <max><value>1e-6</value><difference><property>ap/d-max</property><property>ap/d-min</property></difference></max>
-          </quotient>
-        </min>
+        <min><value>1</value><quotient><difference><value>1</value><property>ap/airframe/idle-thrust-norm</property></difference><max><value>1e-6</value><difference><property>ap/d-max</property><property>ap/d-min</property></difference></max></quotient></min>
       </function>
     </fcs_function>
-    <!-- Collective moved so every motor stays within [idle, 1] with the differential part kept. -->
     <fcs_function name="ap/collective-mixed">
       <function>
-        <max>
-          <difference>
-            <property>ap/airframe/idle-thrust-norm</property>
-            <product><property>ap/d-scale</property><property>ap/d-min</property></product>
-          </difference>
-          <min>
-            <property>ap/collective-norm</property>
-            <difference>
-              <value>1</value>
-              <product><property>ap/d-scale</property><property>ap/d-max</property></product>
-            </difference>
-          </min>
-        </max>
+        <max><difference><property>ap/airframe/idle-thrust-norm</property><product><property>ap/d-scale</property><property>ap/d-min</property></product></difference><min><property>ap/collective-norm</property><difference><value>1</value><product><property>ap/d-scale</property><property>ap/d-max</property></product></difference></min></max>
+      </function>
+    </fcs_function>
+    <!-- Yaw last: each motor's thrust with roll, pitch and collective (b_i), and the yaw command
+         clipped to the room the motors have left, up for the motors the yaw command speeds up and
+         down for the others (m_i-yaw is +1 or -1). -->
+    <fcs_function name="ap/b0">
+      <function>
+        <sum><property>ap/collective-mixed</property><product><property>ap/d-scale</property><property>ap/d0</property></product></sum>
+      </function>
+    </fcs_function>
+    <fcs_function name="ap/b1">
+      <function>
+        <sum><property>ap/collective-mixed</property><product><property>ap/d-scale</property><property>ap/d1</property></product></sum>
+      </function>
+    </fcs_function>
+    <fcs_function name="ap/b2">
+      <function>
+        <sum><property>ap/collective-mixed</property><product><property>ap/d-scale</property><property>ap/d2</property></product></sum>
+      </function>
+    </fcs_function>
+    <fcs_function name="ap/b3">
+      <function>
+        <sum><property>ap/collective-mixed</property><product><property>ap/d-scale</property><property>ap/d3</property></product></sum>
+      </function>
+    </fcs_function>
+    <fcs_function name="ap/yaw-room-up">
+      <function>
+        <max><value>0</value><min><ifthen><gt><property>ap/mix/m0-yaw</property><value>0</value></gt><difference><value>1</value><property>ap/b0</property></difference><difference><property>ap/b0</property><property>ap/airframe/idle-thrust-norm</property></difference></ifthen><ifthen><gt><property>ap/mix/m1-yaw</property><value>0</value></gt><difference><value>1</value><property>ap/b1</property></difference><difference><property>ap/b1</property><property>ap/airframe/idle-thrust-norm</property></difference></ifthen><ifthen><gt><property>ap/mix/m2-yaw</property><value>0</value></gt><difference><value>1</value><property>ap/b2</property></difference><difference><property>ap/b2</property><property>ap/airframe/idle-thrust-norm</property></difference></ifthen><ifthen><gt><property>ap/mix/m3-yaw</property><value>0</value></gt><difference><value>1</value><property>ap/b3</property></difference><difference><property>ap/b3</property><property>ap/airframe/idle-thrust-norm</property></difference></ifthen></min></max>
+      </function>
+    </fcs_function>
+    <fcs_function name="ap/yaw-room-down">
+      <function>
+        <max><value>0</value><min><ifthen><gt><property>ap/mix/m0-yaw</property><value>0</value></gt><difference><property>ap/b0</property><property>ap/airframe/idle-thrust-norm</property></difference><difference><value>1</value><property>ap/b0</property></difference></ifthen><ifthen><gt><property>ap/mix/m1-yaw</property><value>0</value></gt><difference><property>ap/b1</property><property>ap/airframe/idle-thrust-norm</property></difference><difference><value>1</value><property>ap/b1</property></difference></ifthen><ifthen><gt><property>ap/mix/m2-yaw</property><value>0</value></gt><difference><property>ap/b2</property><property>ap/airframe/idle-thrust-norm</property></difference><difference><value>1</value><property>ap/b2</property></difference></ifthen><ifthen><gt><property>ap/mix/m3-yaw</property><value>0</value></gt><difference><property>ap/b3</property><property>ap/airframe/idle-thrust-norm</property></difference><difference><value>1</value><property>ap/b3</property></difference></ifthen></min></max>
+      </function>
+    </fcs_function>
+    <fcs_function name="ap/yaw-mixed">
+      <function>
+        <max><product><value>-1</value><property>ap/yaw-room-down</property></product><min><property>ap/yaw-unit</property><property>ap/yaw-room-up</property></min></max>
       </function>
     </fcs_function>
     <!-- Integrator trigger: -1 resets (on the ground), 1 holds (mixer saturated), 0 integrates. -->
     <fcs_function name="ap/integrator-trigger">
       <function>
-        <ifthen>
-          <lt><property>ap/integrator-reset</property><value>0</value></lt>
-          <value>-1</value>
-          <ifthen>
-            <or>
-              <lt><property>ap/d-scale</property><value>0.999999</value></lt>
-              <gt>
-                <abs><difference><property>ap/collective-mixed</property><property>ap/collective-norm</property></difference></abs>
-                <value>1e-6</value>
-              </gt>
-            </or>
-            <value>1</value>
-            <value>0</value>
-          </ifthen>
-        </ifthen>
+        <ifthen><lt><property>ap/integrator-reset</property><value>0</value></lt><value>-1</value><ifthen><or><lt><property>ap/d-scale</property><value>0.999999</value></lt><gt><abs><difference><property>ap/collective-mixed</property><property>ap/collective-norm</property></difference></abs><value>1e-6</value></gt><gt><abs><difference><property>ap/yaw-mixed</property><property>ap/yaw-unit</property></difference></abs><value>1e-6</value></gt></or><value>1</value><value>0</value></ifthen></ifthen>
       </function>
     </fcs_function>
     <fcs_function name="ap/esc0">
       <function>
-        <product>
-          <property>ap/armed</property>
-          <sqrt><max><value>0</value><sum><property>ap/collective-mixed</property><product><property>ap/d-scale</property><property>ap/d0</property></product></sum></max></sqrt>
-        </product>
+        <product><property>ap/armed</property><sqrt><max><value>0</value><sum><property>ap/b0</property><product><property>ap/mix/m0-yaw</property><property>ap/yaw-mixed</property></product></sum></max></sqrt></product>
       </function>
       <clipto><min>0</min><max>1</max></clipto>
       <output>fcs/throttle-pos-norm[0]</output>
     </fcs_function>
     <fcs_function name="ap/esc1">
       <function>
-        <product>
-          <property>ap/armed</property>
-          <sqrt><max><value>0</value><sum><property>ap/collective-mixed</property><product><property>ap/d-scale</property><property>ap/d1</property></product></sum></max></sqrt>
-        </product>
+        <product><property>ap/armed</property><sqrt><max><value>0</value><sum><property>ap/b1</property><product><property>ap/mix/m1-yaw</property><property>ap/yaw-mixed</property></product></sum></max></sqrt></product>
       </function>
       <clipto><min>0</min><max>1</max></clipto>
       <output>fcs/throttle-pos-norm[1]</output>
     </fcs_function>
     <fcs_function name="ap/esc2">
       <function>
-        <product>
-          <property>ap/armed</property>
-          <sqrt><max><value>0</value><sum><property>ap/collective-mixed</property><product><property>ap/d-scale</property><property>ap/d2</property></product></sum></max></sqrt>
-        </product>
+        <product><property>ap/armed</property><sqrt><max><value>0</value><sum><property>ap/b2</property><product><property>ap/mix/m2-yaw</property><property>ap/yaw-mixed</property></product></sum></max></sqrt></product>
       </function>
       <clipto><min>0</min><max>1</max></clipto>
       <output>fcs/throttle-pos-norm[2]</output>
     </fcs_function>
     <fcs_function name="ap/esc3">
       <function>
-        <product>
-          <property>ap/armed</property>
-          <sqrt><max><value>0</value><sum><property>ap/collective-mixed</property><product><property>ap/d-scale</property><property>ap/d3</property></product></sum></max></sqrt>
-        </product>
+        <product><property>ap/armed</property><sqrt><max><value>0</value><sum><property>ap/b3</property><product><property>ap/mix/m3-yaw</property><property>ap/yaw-mixed</property></product></sum></max></sqrt></product>
       </function>
       <clipto><min>0</min><max>1</max></clipto>
       <output>fcs/throttle-pos-norm[3]</output>
