@@ -7,6 +7,7 @@ import json
 import socket
 from pathlib import Path
 
+import numpy as np
 import pytest
 from pymavlink import mavutil
 
@@ -16,6 +17,7 @@ from gcs.mission_run import fly_mission
 from gcs.orchestrator import FlightTick
 from gcs.outcome import ExitCode
 from gcs.vehicle import Phase
+from uavnav.contract import FleetContractParams
 from uavnav.errors import UserError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -220,3 +222,41 @@ def _airborne(flight_csv: Path) -> bool:
     except Exception:  # a half-written last line
         return False
     return bool((down < -0.5).any())
+
+
+class HoldFirstVehicle:
+    """A safety-layer double: it 'corrects' vehicle 0 to zero pitch every tick and records what
+    the orchestrator hands it."""
+
+    def __init__(self) -> None:
+        self.constraint_shapes: set[tuple[int, ...]] = set()
+
+    def correct(self, obs, constraints, actions):
+        from uavnav.policy import SafetyCorrection
+
+        self.constraint_shapes.add(constraints.shape)
+        corrected = actions.copy()
+        corrected[0, 0] = 0.0
+        intervened = np.zeros(actions.shape[0], dtype=bool)
+        intervened[0] = True
+        return SafetyCorrection(corrected, intervened, np.zeros_like(intervened))
+
+
+def test_safety_layer_corrections_are_what_flies_and_a_late_vehicle_exits_3(tmp_path: Path) -> None:
+    from gcs.policy_choice import ChosenPolicy
+    from uavnav.policy import load_model
+
+    mission = on_free_ports(load_mission(THREE), Personality.ARDUPILOT)
+    mission = dataclasses.replace(mission, timeouts=dataclasses.replace(mission.timeouts, reach_s=8.0))
+    scripted = load_model("fleet-n3-scripted")
+    safety = HoldFirstVehicle()
+    chosen = ChosenPolicy(
+        "fleet-n3-scripted", "scripted", scripted._replace(safety=safety), FleetContractParams()
+    )
+    code, summary = fly_mission(mission, str(THREE), tmp_path, policy=chosen, show_table=False)
+    assert code is ExitCode.TARGET_NOT_REACHED, summary
+    assert safety.constraint_shapes == {(3, 2)}
+    assert summary["safety_layer"] and summary["safety_interventions"] >= 50
+    held, *others = summary["vehicles"]
+    assert not held["reached"] and held["failure"] is None
+    assert all(v["reached"] for v in others)
