@@ -20,7 +20,7 @@ world: fleet
 env: {num_agents: 2, control_hz: 5.0, episode_length: 8, reward: shaped}
 seed: 2
 learner: {batch_size: 16, warmup_transitions: 16, steps_per_update: 2, buffer_size: 500, hidden: [16, 16]}
-exploration: {episodes: 3, exploration_episodes: 2, init_noise_scale: 0.3}
+exploration: {episodes: 3, exploration_episodes: 2, demonstration_episodes: 1, init_noise_scale: 0.3}
 safety: {random_walk_episodes: 2, horizon_steps: 2, updates: 10, batch_size: 16, inputs: all_observations}
 log_interval_episodes: 1
 checkpoint_interval_episodes: 3
@@ -104,3 +104,11 @@ def test_ekf_observations_need_the_sensors(tmp_path: Path, capsys) -> None:
     config.write_text("algorithm: maddpg\nworld: fleet\nenv: {observations: ekf}\n", encoding="utf-8")
     assert main(["train", "--config", str(config), "--out", str(tmp_path)]) == 2
     assert "observations" in capsys.readouterr().err
+
+
+def test_demonstrations_need_a_world_with_a_scripted_baseline(tmp_path: Path, capsys) -> None:
+    config = tmp_path / "particle.yaml"
+    text = "algorithm: maddpg\nworld: particle\nexploration: {episodes: 2, demonstration_episodes: 1}\n"
+    config.write_text(text, encoding="utf-8")
+    assert main(["train", "--config", str(config), "--out", str(tmp_path)]) == 2
+    assert "demonstration_episodes" in capsys.readouterr().err

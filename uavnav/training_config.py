@@ -76,6 +76,9 @@ class ExplorationConfig:
 
     episodes: int = setting(25_000, ge=1)
     exploration_episodes: int = setting(25_000, ge=1)
+    # the first episodes are flown by the world's scripted baseline plus the same noise, stored in
+    # replay like any other (demonstrations, as in DDPGfD; 0 = pure MADDPG as in the thesis)
+    demonstration_episodes: int = setting(0, ge=0)
     init_noise_scale: float = setting(0.4, ge=0)
     final_noise_scale: float = setting(0.0, ge=0)
     ou_theta: float = setting(0.15, ge=0)

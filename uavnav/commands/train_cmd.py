@@ -106,13 +106,15 @@ def run(args: argparse.Namespace) -> int:
         if not config_path.is_file():
             raise UserError(f"{args.resume}: not a run directory (no {CONFIG_FILE})")
         config, _ = load_train_config(str(config_path))
-        trainer = Trainer.resume(config, _env_factory(config, args.mavlink), args.resume)
+        trainer = Trainer.resume(
+            config, _env_factory(config, args.mavlink), args.resume, _demonstrator(config)
+        )
     else:
         config, path = load_train_config(args.config)
         stamp = datetime.datetime.now(datetime.UTC).strftime("%Y%m%d-%H%M%S")
         run_dir = args.out / f"{path.stem}-{stamp}"
         trainer = Trainer.start(
-            config, _env_factory(config, args.mavlink), run_dir, config_name=_config_name(path)
+            config, _env_factory(config, args.mavlink), run_dir, _config_name(path), _demonstrator(config)
         )
     print(f"run directory: {trainer.run_dir}")
     summary = trainer.run(show_progress=not args.no_progress)
@@ -131,3 +133,14 @@ def _env_factory(config: Any, mavlink_urls: str | None) -> Any:
     if mavlink_urls is None:
         return lambda b: make_env(config, b)
     return lambda _b: make_mavlink_env(config, mavlink_urls)
+
+
+def _demonstrator(config: Any) -> Any:
+    """The fleet world's scripted heading controller, for ``exploration.demonstration_episodes``."""
+    from uavnav.contract import fleet_spec
+    from uavnav.scripted import ScriptedHeadingPolicy
+    from uavnav.training_config import WorldKind
+
+    if config.world is not WorldKind.FLEET:
+        return None
+    return ScriptedHeadingPolicy(fleet_spec(config.num_agents, config.env.contract)).act

@@ -27,6 +27,7 @@ from tqdm import tqdm
 from uavnav.checkpoint import Checkpoint, save_checkpoint
 from uavnav.config import dump_yaml, to_mapping
 from uavnav.envs.base import MultiAgentEnv
+from uavnav.errors import ConfigError
 from uavnav.marl import run_dir as layout
 from uavnav.marl.maddpg import MADDPG, MaddpgSettings
 from uavnav.marl.noise import OUNoise, annealed_scale
@@ -38,6 +39,7 @@ TRAINING_SEED_BASE = 2**30
 RESUME_FORMAT = 1
 
 EnvFactory = Callable[[int], MultiAgentEnv]
+Demonstrator = Callable[[np.ndarray], np.ndarray]  # a Policy's act: observations -> actions in [-1, 1]
 
 
 @dataclasses.dataclass
@@ -69,7 +71,19 @@ class _Window:
 class Trainer:
     """One training run in ``run_dir``; build with :meth:`start` or :meth:`resume`, then :meth:`run`."""
 
-    def __init__(self, config: TrainConfig, make_env: EnvFactory, run_dir: Path, config_name: str) -> None:
+    def __init__(
+        self,
+        config: TrainConfig,
+        make_env: EnvFactory,
+        run_dir: Path,
+        config_name: str,
+        demonstrator: Demonstrator | None = None,
+    ) -> None:
+        if config.exploration.demonstration_episodes > 0 and demonstrator is None:
+            raise ConfigError(
+                "exploration.demonstration_episodes: this world has no scripted baseline to demonstrate"
+            )
+        self.demonstrator = demonstrator
         self.config = config
         self.config_name = config_name
         self.run_dir = Path(run_dir)
@@ -122,18 +136,31 @@ class Trainer:
     # ----- construction -------------------------------------------------------------------------
 
     @classmethod
-    def start(cls, config: TrainConfig, make_env: EnvFactory, run_dir: Path, config_name: str) -> "Trainer":
+    def start(
+        cls,
+        config: TrainConfig,
+        make_env: EnvFactory,
+        run_dir: Path,
+        config_name: str,
+        demonstrator: Demonstrator | None = None,
+    ) -> "Trainer":
         """A new run; ``config_name`` is how the model records the config that made it."""
-        trainer = cls(config, make_env, run_dir, config_name)
+        trainer = cls(config, make_env, run_dir, config_name, demonstrator)
         trainer.run_dir.mkdir(parents=True, exist_ok=True)
         (trainer.run_dir / layout.CONFIG_FILE).write_text(dump_yaml(config), encoding="utf-8")
         layout.write_metrics(trainer.run_dir, trainer.columns, [])
         return trainer
 
     @classmethod
-    def resume(cls, config: TrainConfig, make_env: EnvFactory, run_dir: Path) -> "Trainer":
+    def resume(
+        cls,
+        config: TrainConfig,
+        make_env: EnvFactory,
+        run_dir: Path,
+        demonstrator: Demonstrator | None = None,
+    ) -> "Trainer":
         state = layout.load_resume_state(run_dir)
-        trainer = cls(config, make_env, run_dir, state["config_name"])
+        trainer = cls(config, make_env, run_dir, state["config_name"], demonstrator)
         trainer.maddpg.load_state_dict(state["maddpg"])
         trainer.buffer.load_state_dict(state["buffer"])
         trainer.rng.bit_generator.state = state["rng"]
@@ -192,6 +219,8 @@ class Trainer:
         self.noise_scale = scale
         obs = env.reset(seed=TRAINING_SEED_BASE + int(self.rng.integers(TRAINING_SEED_BASE)))
         self.noise.reset()
+        demonstrating = self.episodes_done < cfg.exploration.demonstration_episodes
+        act = self.demonstrator if demonstrating and self.demonstrator is not None else self.maddpg.act
         rewards = np.zeros((b, n))
         collisions = np.zeros(b, dtype=np.int64)
         interventions = np.zeros(b, dtype=np.int64)
@@ -199,9 +228,7 @@ class Trainer:
         min_sep = np.full(b, np.inf)
         reached = np.zeros((b, n), dtype=bool)
         for _ in range(env.episode_length):
-            actions = np.clip(self.maddpg.act(obs) + scale * self.noise.sample(), -1.0, 1.0).astype(
-                np.float32
-            )
+            actions = np.clip(act(obs) + scale * self.noise.sample(), -1.0, 1.0).astype(np.float32)
             if self.safety is not None:
                 correction = self.safety.correct(obs, env.constraint_values(), actions)
                 actions = correction.actions
