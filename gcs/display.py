@@ -39,7 +39,8 @@ class LiveTable:
 
     def __call__(self, orchestrator: Orchestrator) -> None:
         self._calls += 1
-        if not self.tty and self._calls % self.every:
+        finished = all(v.phase.terminal for v in orchestrator.vehicles)
+        if not self.tty and self._calls % self.every and not finished:
             return
         with np.errstate(invalid="ignore"):
             text = fleet_table(orchestrator)

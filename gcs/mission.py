@@ -138,6 +138,8 @@ class MissionConfig:
     def __post_init__(self) -> None:
         if not self.vehicles:
             raise InvalidValue("vehicles", [], "a list of at least one vehicle")
+        if self.cruise_alt_m > self.geofence.max_alt_m:
+            raise InvalidValue("cruise_alt_m", self.cruise_alt_m, "an altitude inside the geofence")
         seen_ids: dict[int, str] = {}
         seen_names: set[str] = set()
         for index, vehicle in enumerate(self.vehicles):
@@ -157,8 +159,6 @@ class MissionConfig:
                     "mavsdk",
                     "backend 'pymavlink' for a signed link (signing_key)",
                 )
-            if self.cruise_alt_m > self.geofence.max_alt_m:
-                raise InvalidValue("cruise_alt_m", self.cruise_alt_m, "an altitude inside the geofence")
             target = self.target_ned(index)
             if not self.geofence.contains(target):
                 raise InvalidValue(
