@@ -260,3 +260,44 @@ def test_safety_layer_corrections_are_what_flies_and_a_late_vehicle_exits_3(tmp_
     held, *others = summary["vehicles"]
     assert not held["reached"] and held["failure"] is None
     assert all(v["reached"] for v in others)
+
+
+def test_a_vehicle_with_the_wrong_signing_key_fails_alone(tmp_path: Path) -> None:
+    """An external signed fleet; one vehicle's own key in the mission is wrong, so its signed
+    frames are rejected both ways: it never connects (exit 6) while the others fly."""
+    from gcs.local_sitl import LocalSitl
+
+    fleet_key = tmp_path / "fleet.key"
+    fleet_key.write_text("correct horse battery staple\n")
+    wrong_key = tmp_path / "wrong.key"
+    wrong_key.write_text("b" * 64 + "\n")
+    base = load_mission(THREE)
+    o = base.origin
+    sitl = LocalSitl(
+        3,
+        personality="ardupilot",
+        speedup=SPEEDUP,
+        home=(o.lat, o.lon, o.alt),
+        seed=2,
+        spawn_ne_m=np.array([v.spawn_ned_m for v in base.vehicles]),
+        log_path=tmp_path / "sitl.log",
+        endpoint=f"tcp:127.0.0.1:{free_port()}",
+        signing_key_file=str(fleet_key),
+    )
+    try:
+        endpoints = sitl.wait_ready(60.0)
+        vehicles = [
+            dataclasses.replace(v, connection=e.url, signing_key=str(wrong_key) if i == 0 else None)
+            for i, (v, e) in enumerate(zip(base.vehicles, endpoints, strict=True))
+        ]
+        timeouts = dataclasses.replace(base.timeouts, connect_s=6.0)
+        mission = dataclasses.replace(
+            base, vehicles=tuple(vehicles), signing_key=str(fleet_key), sitl=None, timeouts=timeouts
+        )
+        code, summary = fly_mission(mission, str(THREE), tmp_path / "run", speedup=SPEEDUP, show_table=False)
+    finally:
+        sitl.stop()
+    assert code is ExitCode.VEHICLE_FAILED
+    wrong, *others = summary["vehicles"]
+    assert "no HEARTBEAT" in wrong["failure"] and not wrong["reached"]
+    assert all(v["reached"] and v["failure"] is None for v in others)
