@@ -26,6 +26,10 @@ def pressure_altitude_m(pressure_hpa: float) -> float:
     return 44330.77 * (1.0 - (pressure_hpa / _STANDARD_PRESSURE_HPA) ** 0.190263)
 
 
+def _finite(*values: float) -> bool:
+    return all(math.isfinite(v) for v in values)
+
+
 @dataclasses.dataclass(frozen=True)
 class VehicleEstimate:
     valid: bool
@@ -59,6 +63,7 @@ class VehicleEstimator:
         self._last_baro_alt: float | None = None
         self._truth: VehicleTruth | None = None
         self.scoring = False
+        self.malformed = 0  # samples dropped for non-finite or impossible values
         self._squared_errors: list[float] = []
         for kind, handler in (
             ("ATTITUDE", self._on_attitude),
@@ -118,12 +123,18 @@ class VehicleEstimator:
     # -- message handlers (receive thread) ----------------------------------------------------------
 
     def _on_attitude(self, msg: Message) -> None:
+        if not _finite(msg.roll, msg.pitch, msg.yaw, msg.rollspeed, msg.pitchspeed, msg.yawspeed):
+            self.malformed += 1
+            return
         with self._lock:
             self._euler = np.array([msg.roll, msg.pitch, msg.yaw])
             self._rates = np.array([msg.rollspeed, msg.pitchspeed, msg.yawspeed])
             self._have_attitude = True
 
     def _predict(self, time_s: float, specific_force: np.ndarray) -> None:
+        if not _finite(time_s, *specific_force):
+            self.malformed += 1
+            return
         with self._lock:
             if self._last_imu_s is not None:
                 dt = time_s - self._last_imu_s
@@ -142,6 +153,9 @@ class VehicleEstimator:
     def _on_gps(self, msg: Message) -> None:
         if msg.fix_type < 3 or (msg.lat == 0 and msg.lon == 0):  # (0, 0): a receiver with no real fix
             return
+        if not (abs(msg.lat) <= 900_000_000 and abs(msg.lon) <= 1_800_000_000):
+            self.malformed += 1
+            return
         pos = self._origin.to_ned(msg.lat * 1e-7, msg.lon * 1e-7, msg.alt * 1e-3)
         vel_ne = None
         if msg.vel != 0xFFFF and msg.cog != 0xFFFF:
@@ -158,6 +172,9 @@ class VehicleEstimator:
                 self._ekf.initialise(pos, self._last_baro_alt)
 
     def _on_pressure(self, msg: Message) -> None:
+        if not (_finite(msg.press_abs) and msg.press_abs > 0.0):
+            self.malformed += 1
+            return
         altitude = pressure_altitude_m(msg.press_abs)
         with self._lock:
             self._last_baro_alt = altitude
@@ -169,6 +186,9 @@ class VehicleEstimator:
             lat, lon = lat_int * 1e-7, lon_int * 1e-7
         else:
             lat, lon = msg.lat, msg.lon
+        if not _finite(lat, lon, msg.alt, msg.vn, msg.ve, msg.vd, msg.roll, msg.pitch, msg.yaw):
+            self.malformed += 1
+            return
         truth = VehicleTruth(
             pos_ned=self._origin.to_ned(lat, lon, msg.alt),
             vel_ned=np.array([msg.vn, msg.ve, msg.vd]),

@@ -64,6 +64,7 @@ class MissionResult:
     late_ticks: int
     ticks: int
     interventions: int
+    non_finite_actions: int
     duration_s: float
     interrupted: bool
 
@@ -109,6 +110,7 @@ class Orchestrator:
         self.geofence_violation = False
         self.policy_started_s: float | None = None
         self.interventions = 0
+        self.non_finite_actions = 0
         self.late_ticks = 0
         self.ticks = 0
         self._last_pos = np.array(
@@ -195,12 +197,16 @@ class Orchestrator:
         flying = [i for i, v in enumerate(self.vehicles) if v.phase is Phase.FLYING]
         if flying:
             obs = fleet_observations(pos, vel, rates, euler[:, 2], self.targets, self.params)
-            actions = np.asarray(self.policy.act(obs), dtype=np.float64)
+            actions = np.array(self.policy.act(obs), dtype=np.float64)
             if self.safety is not None:
                 constraints = separation_constraints(pos, self.mission.min_separation_m)
                 correction = self.safety.correct(obs, constraints, actions)
-                actions = np.asarray(correction.actions, dtype=np.float64)
+                actions = np.array(correction.actions, dtype=np.float64)
                 intervened = np.asarray(correction.intervened, dtype=bool)
+            bad = ~np.isfinite(actions).all(axis=-1)
+            if bad.any():  # a broken model must not command NaN attitudes: level, no yaw, for that tick
+                actions[bad] = 0.0
+                self.non_finite_actions += int(bad[flying].sum())
             policy_sp = fleet_actions_to_setpoints(actions, -pos[:, 2], self.params)
             for i in flying:
                 setpoints[i] = (
@@ -374,6 +380,7 @@ class Orchestrator:
             late_ticks=self.late_ticks,
             ticks=self.ticks,
             interventions=self.interventions,
+            non_finite_actions=self.non_finite_actions,
             duration_s=self.clock.now() - started,
             interrupted=interrupted,
         )

@@ -106,6 +106,7 @@ def write_summary(path: Path, vehicles: list[Vehicle], result: MissionResult, ex
         "late_ticks": result.late_ticks,
         "late_tick_fraction": round(result.late_ticks / max(result.ticks, 1), 5),
         "safety_interventions": result.interventions,
+        "non_finite_actions": result.non_finite_actions,
         "mission_duration_s": round(result.duration_s, 2),
         **extra,
         "vehicles": [vehicle_summary(v, result) for v in vehicles],

@@ -72,3 +72,39 @@ def test_a_filter_that_lost_track_reinitialises_from_gps() -> None:
         ekf.predict(0.02, level, rotation)
         ekf.update_gps(np.array([20.0, 0.0, 0.0]))
     assert np.linalg.norm(ekf.pos_ned - np.array([20.0, 0.0, 0.0])) < 1.0
+
+
+def test_the_estimator_drops_non_finite_telemetry_instead_of_poisoning_the_ekf() -> None:
+    from types import SimpleNamespace
+
+    from gcs.estimator import VehicleEstimator
+    from gcs.geo import GeoOrigin
+
+    class Link:
+        def __init__(self) -> None:
+            self.handlers = {}
+
+        def subscribe(self, kind, handler) -> None:
+            self.handlers[kind] = handler
+
+    link = Link()
+    origin = GeoOrigin(47.0, 8.0, 400.0)
+    estimator = VehicleEstimator(link, origin)
+    att = dict(roll=0.0, pitch=0.0, yaw=0.0, rollspeed=0.0, pitchspeed=0.0, yawspeed=0.0)
+    link.handlers["ATTITUDE"](SimpleNamespace(**att))
+    fix = dict(
+        fix_type=3, lat=470000000, lon=80000000, alt=401000, vel=0, cog=0xFFFF, h_acc=0, v_acc=0, vel_acc=0
+    )
+    link.handlers["GPS_RAW_INT"](SimpleNamespace(**fix))
+    for k in range(1, 20):
+        imu = SimpleNamespace(time_usec=k * 20_000, xacc=0.0, yacc=0.0, zacc=-GRAVITY_M_S2)
+        link.handlers["HIGHRES_IMU"](imu)
+    link.handlers["HIGHRES_IMU"](SimpleNamespace(time_usec=400_000, xacc=float("nan"), yacc=0.0, zacc=-9.8))
+    link.handlers["ATTITUDE"](SimpleNamespace(**{**att, "yaw": float("inf")}))
+    link.handlers["SCALED_PRESSURE"](SimpleNamespace(press_abs=float("nan")))
+    link.handlers["GPS_RAW_INT"](SimpleNamespace(**{**fix, "lat": 2_000_000_000}))
+    estimate = estimator.estimate()
+    assert estimate.valid
+    assert np.isfinite(estimate.pos_ned).all() and np.isfinite(estimate.euler_rad).all()
+    assert np.allclose(estimate.pos_ned, [0.0, 0.0, -1.0], atol=0.05)
+    assert estimator.malformed == 4
