@@ -3,6 +3,7 @@ SIGTERM, and one-line errors for bad input."""
 
 import re
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -49,6 +50,8 @@ def run(*args: str) -> subprocess.CompletedProcess[str]:
 def test_bad_input_is_one_line_and_exit_2(tmp_path: Path) -> None:
     spawn = tmp_path / "spawn.yaml"
     spawn.write_text("- [0, 0]\n")
+    binary = tmp_path / "binary.yaml"
+    binary.write_bytes(bytes(range(128, 256)))
     for args, expected in (
         (("--home", "1,2"), "--home"),
         (("--endpoint", "serial:/dev/ttyS0"), "expected udpin"),
@@ -56,8 +59,23 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path: Path) -> None:
         (("--speedup", "-1"), "--speedup"),
         (("--vehicles", "2", "--spawn", str(spawn)), "spawn.yaml"),
         (("--signing-key", str(tmp_path / "missing.key")), "missing.key"),
+        (("--home", "90,0,0"), "no poles"),
+        (("--vehicles", "2", "--port-stride", "-10"), "--port-stride"),
+        (("--vehicles", "2", "--endpoint", "tcp:127.0.0.1:65535"), "65545"),
+        (("--spawn", str(binary)), "binary.yaml"),
     ):
         result = run(*args)
         assert result.returncode == 2, (args, result.stderr)
         assert expected in result.stderr and "Traceback" not in result.stderr
         assert len(result.stderr.strip().splitlines()) == 1
+
+
+def test_a_port_taken_by_another_program_is_named(tmp_path: Path) -> None:
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        result = run("--vehicles", "2", "--endpoint", f"tcp:127.0.0.1:{port - 10}")
+    assert result.returncode == 2, result.stderr
+    assert f"vehicle 2's endpoint tcp:127.0.0.1:{port}" in result.stderr and "Traceback" not in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1

@@ -120,3 +120,20 @@ def test_key_file_formats(tmp_path: Path) -> None:
         load_key(empty)
     with pytest.raises(SigningKeyError, match="cannot read"):
         load_key(tmp_path / "missing.key")
+
+
+def test_outgoing_signatures_follow_the_clock_so_a_late_signed_gcs_accepts_them() -> None:
+    """pymavlink advances its signing timestamp by one tick (10 µs) per frame; a vehicle that
+    has been up for minutes would sign with a timestamp minutes old, and a signed GCS connecting
+    then drops every frame as a stale new stream (more than a minute behind its own clock)."""
+    fleet = SitlFleet(SitlConfig(num_vehicles=1, signing_key=KEY, endpoint="tcp:127.0.0.1:0"))
+    try:
+        link = fleet.links[0]
+        sent: list[bytes] = []
+        link._send_bytes = sent.append
+        link.codec.signing.timestamp = now_timestamp() - 10 * 60 * 100_000  # as after a long uptime
+        link.send_heartbeat_now()
+        gcs = codec(KEY)  # the GCS's clock is now
+        assert gcs.parse_buffer(sent[-1])[0].get_type() == "HEARTBEAT"
+    finally:
+        fleet.stop()

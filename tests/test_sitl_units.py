@@ -153,3 +153,25 @@ def test_geo_round_trip_and_quaternions() -> None:
     assert geo_to_ned(origin, point) == pytest.approx((30.0, -40.0, -5.0), abs=1e-6)
     euler = (0.1, -0.2, 2.5)
     assert euler_from_quaternion(quaternion(np.array(euler))) == pytest.approx(euler)
+
+
+def test_spawn_files_with_bytes_booleans_or_far_entries_are_refused(tmp_path: Path) -> None:
+    binary = tmp_path / "binary.yaml"
+    binary.write_bytes(bytes(range(128, 256)))
+    with pytest.raises(SpawnError, match=r"binary\.yaml: cannot read"):
+        load_spawns(binary, 1, 1.0)
+    booleans = tmp_path / "bool.yaml"
+    booleans.write_text("- [true, 0]\n")
+    with pytest.raises(SpawnError, match="entry 0"):
+        load_spawns(booleans, 1, 1.0)
+    far = tmp_path / "far.yaml"
+    far.write_text("- [0, 0]\n- [20000.0, 0]\n")
+    with pytest.raises(SpawnError, match=r"entry 1 .* within 10000 m"):
+        load_spawns(far, 2, 1.0)
+
+
+def test_longitudes_wrap_across_the_antimeridian() -> None:
+    origin = GeoPoint(10.0, 179.99999, 0.0)
+    east = ned_to_geo(origin, 0.0, 100.0, 0.0)
+    assert -180.0 <= east.lon_deg < -179.99
+    assert geo_to_ned(origin, east)[1] == pytest.approx(100.0, abs=1e-6)

@@ -33,6 +33,8 @@ class LinkCounters:
     unsigned_rejected: int = 0
     bad_signature: int = 0
     replayed: int = 0
+    tx_errors: int = 0  # outgoing messages dropped because a field could not be encoded
+    internal_errors: int = 0  # periodic updates of this vehicle that failed (the others carry on)
     by_type: dict[str, int] = field(default_factory=dict)
 
     def as_dict(self) -> dict[str, int]:

@@ -15,6 +15,7 @@ by the server through :meth:`ack_reset` once every vehicle has asked.
 """
 
 import math
+import struct
 import time
 from collections.abc import Callable
 
@@ -27,7 +28,8 @@ from fdm.sitl.messages import Snapshot, TelemetryBuilder, euler_from_quaternion
 from fdm.sitl.params import ParamStore
 from fdm.sitl.personality import Guidance, Personality, ThrustMeaning
 from fdm.sitl.schedule import STREAMED, TelemetrySchedule
-from fdm.sitl.signing import SignatureChecker, Verdict, sign_outgoing
+from fdm.sitl.signing import SignatureChecker, Verdict, now_timestamp, sign_outgoing
+from fdm.sitl.spawn import MAX_SPAWN_DISTANCE_M
 
 M = mavlink
 COMPONENT_ID = 1
@@ -36,6 +38,7 @@ LOCKSTEP_RESET_COMMAND = M.MAV_CMD_USER_2
 THRUST_BODY_SET = 32  # ATTITUDE_TARGET_TYPEMASK_THRUST_BODY_SET
 GCS_AUTOPILOTS = {M.MAV_AUTOPILOT_INVALID}
 MAX_STATUSTEXT = 50
+MAX_MESSAGE_INTERVAL_ID = 0xFFFF  # MESSAGE_INTERVAL.message_id is a uint16
 FLIGHT_SW_VERSION = (4 << 24) | (5 << 16) | (0 << 8) | 255  # 4.5.0 official
 VERDICT_COUNTER = {
     Verdict.UNSIGNED: "unsigned_rejected",
@@ -69,6 +72,7 @@ class VehicleLink:
         self.counters = LinkCounters()
         self.codec = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=COMPONENT_ID)
         self._decoder = mavlink.MAVLink(None)  # never holds the key: signatures are checked here, per verdict
+        self._signs = signing_key is not None
         if signing_key is not None:
             sign_outgoing(self.codec, signing_key)
         self.telemetry = telemetry
@@ -82,6 +86,7 @@ class VehicleLink:
         self._snapshot: Snapshot | None = None
         self._after_ack: list[mavlink.MAVLink_message] = []
         self._param_cursor: int | None = None  # next index of a running PARAM_REQUEST_LIST
+        self._lockstep_reply_to = (0, 0)  # (system, component) of the last lockstep request
         self._handlers: dict[int, Callable[[mavlink.MAVLink_message], None]] = {
             M.MAVLINK_MSG_ID_HEARTBEAT: self._on_heartbeat,
             M.MAVLINK_MSG_ID_COMMAND_LONG: self._on_command_long,
@@ -141,7 +146,15 @@ class VehicleLink:
     # ---- outbound -----------------------------------------------------------------------------
 
     def send(self, msg: mavlink.MAVLink_message) -> None:
-        buf = msg.pack(self.codec)
+        """Pack and send; a field the message cannot carry (e.g. a diverged vehicle's NaN state) is
+        counted in ``counters.tx_errors`` and the message dropped, never raised."""
+        if self._signs:  # the signing clock follows real time, not one tick per frame (pymavlink's)
+            self.codec.signing.timestamp = max(self.codec.signing.timestamp, now_timestamp())
+        try:
+            buf = msg.pack(self.codec)
+        except (struct.error, ValueError, OverflowError, TypeError):
+            self.counters.tx_errors += 1
+            return
         self.codec.seq = (self.codec.seq + 1) % 256
         self._send_bytes(bytes(buf))
 
@@ -175,7 +188,11 @@ class VehicleLink:
         self.send(self.heartbeat())
 
     def _send_message(self, msg_id: int, s: Snapshot) -> None:
-        msg = self._build_message(msg_id, s)
+        try:
+            msg = self._build_message(msg_id, s)
+        except (ValueError, OverflowError, TypeError):  # e.g. int(NaN) of a diverged vehicle
+            self.counters.tx_errors += 1
+            return
         if msg is not None:
             self.send(msg)
 
@@ -306,7 +323,7 @@ class VehicleLink:
         return M.MAV_RESULT_ACCEPTED
 
     def _message_interval(self, msg_id: float) -> int:
-        if not _is_int(msg_id):
+        if not _is_int(msg_id) or not 0 <= msg_id <= MAX_MESSAGE_INTERVAL_ID:
             return M.MAV_RESULT_DENIED
         msg_id = int(msg_id)
         interval = self.schedule.interval_s(msg_id)
@@ -324,12 +341,16 @@ class VehicleLink:
 
     def ack_step(self, step: int, result: int) -> None:
         """Answer a lockstep step request once the step has run (or was refused)."""
-        target = getattr(self, "_lockstep_reply_to", (0, 0))
-        self.send(self.codec.command_ack_encode(LOCKSTEP_STEP_COMMAND, result, 0, step & 0x7FFFFFFF, *target))
+        self.send(
+            self.codec.command_ack_encode(
+                LOCKSTEP_STEP_COMMAND, result, 0, step & 0x7FFFFFFF, *self._lockstep_reply_to
+            )
+        )
 
     def _lockstep_reset_request(self, msg: mavlink.MAVLink_message, p: tuple[float, ...]) -> None:
         seed_parts_ok = all(_is_int(v) and 0 <= v < 2**16 for v in p[4:6])
-        if self._reset_request is None or not seed_parts_ok or not all(map(math.isfinite, p[:4])):
+        pose_ok = all(map(math.isfinite, p[:4])) and max(map(abs, p[:3])) <= MAX_SPAWN_DISTANCE_M
+        if self._reset_request is None or not seed_parts_ok or not pose_ok:
             self._ack(msg, LOCKSTEP_RESET_COMMAND, M.MAV_RESULT_DENIED)
             return
         header = msg.get_header()
@@ -338,8 +359,8 @@ class VehicleLink:
 
     def ack_reset(self, result: int) -> None:
         """Answer a lockstep reset request once the fleet was reset (or the request was refused)."""
-        target = getattr(self, "_lockstep_reply_to", (0, 0))
-        self.send(self.codec.command_ack_encode(LOCKSTEP_RESET_COMMAND, result, 0, 0, *target))
+        ack = self.codec.command_ack_encode(LOCKSTEP_RESET_COMMAND, result, 0, 0, *self._lockstep_reply_to)
+        self.send(ack)
 
     def restart_streams(self, now_s: float) -> None:
         """After a lockstep reset: streams due again from ``now_s``, the flight logic's memory cleared."""
@@ -347,14 +368,15 @@ class VehicleLink:
         self.flight.restart()
 
     def _on_set_mode(self, msg: mavlink.MAVLink_message) -> None:
-        # SET_MODE has no ACK message of its own; ArduPilot and PX4 answer with COMMAND_ACK for DO_SET_MODE
+        # SET_MODE has no ACK message of its own: ArduPilot answers with a COMMAND_ACK whose command
+        # is the message id (11), PX4 turns it into DO_SET_MODE and acknowledges that (176)
         if not msg.base_mode & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
             result = M.MAV_RESULT_DENIED
         else:
             mode = self.personality.mode_from_custom(msg.custom_mode)
             ok = mode is not None and self.flight.request_mode(mode)[0]
             result = M.MAV_RESULT_ACCEPTED if ok else M.MAV_RESULT_DENIED
-        self._ack(msg, M.MAV_CMD_DO_SET_MODE, result)
+        self._ack(msg, self.personality.set_mode_ack_command, result)
 
     def _on_set_attitude_target(self, msg: mavlink.MAVLink_message) -> None:
         mask = msg.type_mask

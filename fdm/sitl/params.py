@@ -7,6 +7,7 @@ upper-cased and prefixed ``AP_`` (cut to MAVLink's 16 characters). Integer param
 the float field either cast (ArduPilot) or bit-for-bit (PX4's bytewise encoding).
 """
 
+import contextlib
 import math
 import struct
 from collections.abc import MutableMapping
@@ -28,6 +29,7 @@ _INT_TYPES = {
 
 
 SYSID_PARAMS = frozenset({"SYSID_THISMAV", "MAV_SYS_ID"})  # published, read only here
+INT32_MIN, INT32_MAX = -(2**31), 2**31 - 1
 
 
 @dataclass
@@ -85,34 +87,38 @@ class ParamStore:
         return e.name, value, e.param_type
 
     def set(self, name: str, wire_value: float, wire_type: int) -> int | None:
-        """Apply a PARAM_SET; returns the entry index, or None for an unknown/read-only/invalid one."""
+        """Apply a PARAM_SET; returns the entry index, or None for an unknown name.
+
+        A value that cannot be stored (not finite, an integer parameter outside int32, a value the
+        autopilot refuses) leaves the parameter unchanged; the index is still returned, because
+        the parameter protocol answers every PARAM_SET with the current value."""
         index = self._index.get(name)
         if index is None:
             return None
         e = self._entries[index]
         value = self.decode(wire_value, wire_type)
-        if name in self._read_only:
-            return index  # answered with the unchanged value
-        if not math.isfinite(value):
-            return None
+        if name in self._read_only or not math.isfinite(value):
+            return index
         if e.param_type in _INT_TYPES:
             value = float(round(value))
+            if not INT32_MIN <= value <= INT32_MAX:
+                return index
         if e.autopilot_key is None:
             self.values[name] = value
         else:
-            try:
+            with contextlib.suppress(KeyError, ValueError, TypeError):  # refused: value unchanged
                 self._autopilot[e.autopilot_key] = value  # type: ignore[index]
-            except (KeyError, ValueError, TypeError):
-                return None
         return index
 
     def encode(self, value: float, param_type: int) -> float:
         """The float that goes into PARAM_VALUE.param_value."""
         if self._bytewise and param_type in _INT_TYPES:
-            return struct.unpack("<f", struct.pack("<i", int(value)))[0]
+            as_int = min(max(int(value), INT32_MIN), INT32_MAX)
+            return struct.unpack("<f", struct.pack("<i", as_int))[0]
         return float(value)
 
     def decode(self, wire_value: float, wire_type: int) -> float:
+        """The value a PARAM_SET carries, read as the type the sender declares."""
         if self._bytewise and wire_type in _INT_TYPES:
             return float(struct.unpack("<i", struct.pack("<f", wire_value))[0])
         return float(wire_value)

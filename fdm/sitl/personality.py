@@ -122,6 +122,7 @@ class Personality(abc.ABC):
     heartbeat_loss_action_param: str
     arm_text: str
     hold_after_landing: bool  # switch to the hold mode when auto-disarmed after landing
+    set_mode_ack_command: int  # the COMMAND_ACK.command that answers a SET_MODE message
 
     @abc.abstractmethod
     def custom_mode(self, mode: Mode) -> int: ...
@@ -203,6 +204,7 @@ class ArduPilotPersonality(Personality):
     heartbeat_loss_action_param = "FS_GCS_ENABLE"
     arm_text = "Arming motors"
     hold_after_landing = False
+    set_mode_ack_command = mavlink.MAVLINK_MSG_ID_SET_MODE
     params = (
         ParamSpec("SYSID_THISMAV", 1, _INT, "this vehicle's MAVLink system id (read only here)"),
         ParamSpec("GUID_TIMEOUT", 3.0, _REAL, "s without SET_ATTITUDE_TARGET before levelling and holding"),
@@ -304,6 +306,7 @@ class Px4Personality(Personality):
     heartbeat_loss_action_param = "NAV_DLL_ACT"
     arm_text = "Armed by external command"
     hold_after_landing = True
+    set_mode_ack_command = mavlink.MAV_CMD_DO_SET_MODE
     params = (
         ParamSpec("MAV_SYS_ID", 1, _INT, "this vehicle's MAVLink system id (read only here)"),
         ParamSpec("COM_OF_LOSS_T", 1.0, _REAL, "s without offboard setpoints before COM_OBL_RC_ACT"),

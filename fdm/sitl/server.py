@@ -42,7 +42,7 @@ from fdm.sitl.messages import Snapshot, TelemetryBuilder
 from fdm.sitl.params import ParamStore
 from fdm.sitl.personality import PERSONALITIES, Personality
 from fdm.sitl.spawn import grid_spawns, load_spawns
-from fdm.sitl.transport import EndpointSpec, Transport, client_urls, open_transport
+from fdm.sitl.transport import EndpointSpec, LinkKind, Transport, client_urls, open_transport
 
 DEFAULT_ENDPOINTS = {"ardupilot": ("tcp:127.0.0.1:5760", 10), "px4": ("udpout:127.0.0.1:14540", 1)}
 SPAWN_SPACING_M = 3.0
@@ -51,6 +51,25 @@ MAG_FIELD_GAUSS = (0.22, 0.0, 0.42)
 TEMPERATURE_C = 25.0
 MAX_CATCH_UP_S = 0.5
 SITL_TELEMETRY_HZ = 50.0  # flight logic and telemetry granularity: streams up to 50 Hz per message
+
+
+class EndpointError(OSError):
+    """A vehicle's socket could not be opened (e.g. the port is taken); the message names it."""
+
+
+def _check_ports(base: EndpointSpec, stride: int, num_vehicles: int) -> None:
+    """Every vehicle's port must be a valid, distinct one before any socket is opened."""
+    if stride < 0:
+        raise ValueError(f"port stride {stride}: expected >= 0")
+    if base.port == 0:
+        return  # every vehicle gets its own ephemeral port
+    last = base.port + stride * (num_vehicles - 1)
+    if last > 65535:
+        raise ValueError(
+            f"{base} with port stride {stride}: vehicle {num_vehicles} would need port {last} (> 65535)"
+        )
+    if stride == 0 and num_vehicles > 1 and base.kind is not LinkKind.UDP_OUT:
+        raise ValueError(f"{base}: port stride 0 gives all {num_vehicles} vehicles the same listening port")
 
 
 @dataclass(frozen=True)
@@ -88,6 +107,11 @@ class SitlFleet:
         if not config.speedup > 0:
             raise ValueError(f"speedup must be > 0, got {config.speedup}")
         self.config = config
+        n = config.num_vehicles
+        base_text, default_stride = DEFAULT_ENDPOINTS[config.personality]
+        base = EndpointSpec.parse(config.endpoint or base_text)
+        stride = config.port_stride if config.port_stride is not None else default_stride
+        _check_ports(base, stride, n)
         if config.fleet is not None:
             fleet_config = config.fleet
         else:
@@ -97,7 +121,6 @@ class SitlFleet:
             fleet_config = dataclasses.replace(
                 fleet_config, home_lat_deg=lat, home_lon_deg=lon, home_alt_m=alt
             )
-        n = config.num_vehicles
         self.fleet = Fleet(n, fleet_config)
         if config.spawn_file is not None:
             spawn, yaw = load_spawns(config.spawn_file, n, MIN_SEPARATION_M)
@@ -108,9 +131,6 @@ class SitlFleet:
         self.home = GeoPoint(home.lat_deg, home.lon_deg, home.alt_m)
         self._period_ticks = max(1, round(1.0 / (fleet_config.telemetry_hz * self.fleet.physics_dt_s)))
         self._selector = selectors.DefaultSelector()
-        base_text, default_stride = DEFAULT_ENDPOINTS[config.personality]
-        base = EndpointSpec.parse(config.endpoint or base_text)
-        stride = config.port_stride if config.port_stride is not None else default_stride
         self.links: list[VehicleLink] = []
         self.transports: list[Transport] = []
         self.endpoints: list[VehicleEndpoint] = []
@@ -146,7 +166,10 @@ class SitlFleet:
             step_request=self._on_step_request if self.config.lockstep else None,
             reset_request=self._on_reset_request if self.config.lockstep else None,
         )  # fmt: skip
-        transport = open_transport(spec, self._selector, link.receive)
+        try:
+            transport = open_transport(spec, self._selector, link.receive)
+        except OSError as exc:
+            raise EndpointError(f"vehicle {sysid}'s endpoint {spec}: {exc.strerror or exc}") from exc
         holder.append(transport)
         pymavlink_url, mavsdk_url = client_urls(transport.spec)
         self.links.append(link)
@@ -234,10 +257,13 @@ class SitlFleet:
         truth = self.fleet.truth()
         dt = self._period_ticks * self.fleet.physics_dt_s
         for i, link in enumerate(self.links):
-            snapshot = self._snapshot(truth, i)
-            link.flight.update(self._view(truth, i, snapshot.sensors_ok))
-            link.telemetry.battery.update(dt, bool(truth.armed[i]))
-            link.stream(snapshot)
+            try:
+                snapshot = self._snapshot(truth, i)
+                link.flight.update(self._view(truth, i, snapshot.sensors_ok))
+                link.telemetry.battery.update(dt, bool(truth.armed[i]))
+                link.stream(snapshot)
+            except Exception:  # one vehicle's failure (e.g. a state gone NaN) must not stop the fleet
+                link.counters.internal_errors += 1
 
     def _view(self, truth: FleetTruth, i: int, sensors_ok: bool) -> VehicleView:
         rel = truth.pos_ned[i] - self._home_ned[i]

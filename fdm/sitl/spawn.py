@@ -2,7 +2,8 @@
 
 Default: a square grid centred on home with ``spacing_m`` between neighbours, all facing north.
 A spawn file (YAML) lists one entry per vehicle, ``[north_m, east_m]`` or
-``[north_m, east_m, yaw_deg]``; entries closer than ``min_separation_m`` are refused.
+``[north_m, east_m, yaw_deg]``; entries closer than ``min_separation_m`` or farther than
+``MAX_SPAWN_DISTANCE_M`` from home are refused.
 """
 
 import math
@@ -12,6 +13,8 @@ import numpy as np
 import yaml
 
 from fdm.errors import FdmConfigError
+
+MAX_SPAWN_DISTANCE_M = 10_000.0  # the flat-earth frame of fdm.sitl.geo is good to a few km
 
 
 class SpawnError(FdmConfigError):
@@ -31,7 +34,7 @@ def grid_spawns(num_vehicles: int, spacing_m: float) -> tuple[np.ndarray, np.nda
 def load_spawns(path: Path, num_vehicles: int, min_separation_m: float) -> tuple[np.ndarray, np.ndarray]:
     try:
         data = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except (OSError, yaml.YAMLError) as exc:
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
         raise SpawnError(f"{path}: cannot read spawn file ({exc})") from exc
     if isinstance(data, dict):
         data = data.get("spawns")
@@ -44,10 +47,15 @@ def load_spawns(path: Path, num_vehicles: int, min_separation_m: float) -> tuple
     yaw = np.zeros(num_vehicles)
     for i, entry in enumerate(data):
         ok = isinstance(entry, list) and len(entry) in (2, 3)
-        ok = ok and all(isinstance(v, int | float) and math.isfinite(v) for v in entry)
+        ok = ok and all(_is_number(v) for v in entry)
         if not ok:
             raise SpawnError(
                 f"{path}: entry {i} is {entry!r}; expected [north_m, east_m] or [north_m, east_m, yaw_deg]"
+            )
+        if max(abs(entry[0]), abs(entry[1])) > MAX_SPAWN_DISTANCE_M:
+            raise SpawnError(
+                f"{path}: entry {i} is {entry!r}; "
+                f"expected north and east within {MAX_SPAWN_DISTANCE_M:g} m of home"
             )
         pos[i, :2] = entry[:2]
         yaw[i] = math.radians(entry[2]) if len(entry) == 3 else 0.0
@@ -60,3 +68,7 @@ def load_spawns(path: Path, num_vehicles: int, min_separation_m: float) -> tuple
                     f"expected at least {min_separation_m} m"
                 )
     return pos, yaw
+
+
+def _is_number(value: object) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)

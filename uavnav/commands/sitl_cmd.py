@@ -52,17 +52,34 @@ def _parse_home(text: str) -> tuple[float, float, float]:
         lat, lon, alt = (float(p) for p in parts)
     except ValueError:
         raise UserError(f"--home {text!r}: expected LAT,LON,ALT (three numbers)") from None
-    if not (-90 <= lat <= 90 and -180 <= lon <= 180 and math.isfinite(alt)):
-        raise UserError(f"--home {text!r}: latitude must be in [-90, 90] and longitude in [-180, 180]")
+    if not (-90 < lat < 90 and -180 <= lon <= 180 and -1000 <= alt <= 20000):
+        raise UserError(
+            f"--home {text!r}: expected latitude in (-90, 90) (no poles: east is undefined there), "
+            "longitude in [-180, 180] and altitude in [-1000, 20000] m"
+        )
     return lat, lon, alt
 
 
 def run(args: argparse.Namespace) -> int:
+    previous = signal.signal(signal.SIGTERM, _interrupt)  # SIGTERM while starting: stop like Ctrl-C
+    try:
+        return _run(args)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
+def _run(args: argparse.Namespace) -> int:
     from fdm.errors import FdmConfigError
     from fdm.sitl.server import SitlConfig, SitlFleet
     from fdm.sitl.signing import load_key
     from fdm.sitl.transport import EndpointSpec
 
+    if args.port_stride is not None and args.port_stride < 0:
+        raise UserError(f"--port-stride {args.port_stride}: expected an integer >= 0")
     if not 1 <= args.vehicles <= 250:
         raise UserError(f"--vehicles {args.vehicles}: expected 1..250 (system ids 1..250)")
     if not (args.speedup > 0 and math.isfinite(args.speedup)):
@@ -88,7 +105,10 @@ def run(args: argparse.Namespace) -> int:
     except (FdmConfigError, ValueError) as exc:
         raise UserError(str(exc)) from None
     except OSError as exc:
-        raise UserError(f"cannot open the vehicle endpoints ({exc}); is another SITL running?") from None
+        raise UserError(
+            f"cannot open {exc}; is another SITL or program using the port? "
+            "(--endpoint and --port-stride choose other ports)"
+        ) from None
     for endpoint in sitl.endpoints:
         print(endpoint.line(), flush=True)
     mode = "lockstep" if args.lockstep else f"speedup {args.speedup:g}"
@@ -99,13 +119,12 @@ def run(args: argparse.Namespace) -> int:
     def stop(signum: int, frame: object) -> None:
         sitl.request_stop()
 
-    previous = signal.signal(signal.SIGTERM, stop)
+    signal.signal(signal.SIGTERM, stop)
     try:
         sitl.run()
     except KeyboardInterrupt:
         pass
     finally:
-        signal.signal(signal.SIGTERM, previous)
         sitl.stop()
     print("uavnav sitl: stopped", file=sys.stderr)
     return 0
