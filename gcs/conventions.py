@@ -97,7 +97,11 @@ class Px4Conventions(Conventions):
     needs_setpoint_prestream = True
     prestream_s = 1.5
 
-    def __init__(self, hover_thrust: float = 0.5, kp: float = 0.25, ki: float = 0.15) -> None:
+    def __init__(self, hover_thrust: float = 0.5, kp: float = 0.1, ki: float = 0.05) -> None:
+        """``kp`` (thrust per m/s of climb-rate error) ~ 2/s of vertical-speed bandwidth at a hover
+        thrust of 0.5 (thrust / acceleration = hover / g): with the contract's 1.5/s altitude gain
+        that is a damping ratio near 0.6, and it stays stable with 0.3 s of link delay and control
+        period, where a stiffer loop oscillated."""
         self.hover_thrust = hover_thrust
         self.kp = kp
         self.ki = ki

@@ -82,9 +82,13 @@ def test_five_uav_mission_completes(tmp_path: Path) -> None:
     assert_mission_met_its_targets(summary, mission)
 
 
-def test_lossy_delayed_links_still_complete_without_separation_violation(tmp_path: Path) -> None:
-    """20 % of frames dropped each way and 100 ms (vehicle time) added on every link."""
-    mission = on_free_ports(load_mission(THREE), Personality.ARDUPILOT)
+@pytest.mark.parametrize("personality", [Personality.ARDUPILOT, Personality.PX4])
+def test_lossy_delayed_links_still_complete_without_separation_violation(
+    personality: Personality, tmp_path: Path
+) -> None:
+    """20 % of frames dropped each way and 100 ms (vehicle time) added on every link; for PX4 the
+    GCS closes the altitude loop itself, through that delay."""
+    mission = on_free_ports(load_mission(THREE), personality)
     proxies: list[LossyProxy] = []
 
     def through_proxy(index: int, url: str) -> str:
