@@ -20,7 +20,7 @@ world: fleet
 env: {num_agents: 2, control_hz: 5.0, episode_length: 8, reward: shaped}
 seed: 2
 learner: {batch_size: 16, warmup_transitions: 16, steps_per_update: 2, buffer_size: 500, hidden: [16, 16]}
-exploration: {episodes: 3, exploration_episodes: 2, demonstration_episodes: 1, init_noise_scale: 0.3}
+exploration: {episodes: 3, exploration_episodes: 2, demonstration_episodes: 1, imitation_updates: 5}
 safety: {random_walk_episodes: 2, horizon_steps: 2, updates: 10, batch_size: 16, inputs: all_observations}
 log_interval_episodes: 1
 checkpoint_interval_episodes: 3

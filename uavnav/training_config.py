@@ -79,6 +79,7 @@ class ExplorationConfig:
     # the first episodes are flown by the world's scripted baseline plus the same noise, stored in
     # replay like any other (demonstrations, as in DDPGfD; 0 = pure MADDPG as in the thesis)
     demonstration_episodes: int = setting(0, ge=0)
+    imitation_updates: int = setting(0, ge=0)  # behaviour-cloning steps on replay once they are flown
     init_noise_scale: float = setting(0.4, ge=0)
     final_noise_scale: float = setting(0.0, ge=0)
     ou_theta: float = setting(0.15, ge=0)

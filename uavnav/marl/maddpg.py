@@ -149,5 +149,16 @@ class MADDPG:
         self.actor_optimizer.load_state_dict(state["actor_optimizer"])
         self.critic_optimizer.load_state_dict(state["critic_optimizer"])
 
+    def imitate(self, batch: Batch) -> float:
+        """One behaviour-cloning step: regress mu_i(o_i) on the replayed a_i (demonstrations, as a
+        warm start before the actor-critic updates take over); the target actors follow at once."""
+        loss = (self.actor(torch.as_tensor(batch.obs)) - torch.as_tensor(batch.actions)).pow(2).mean()
+        self.actor_optimizer.zero_grad()
+        loss.backward()
+        clip_grad_norm_per_agent(self.actor, self.settings.grad_clip)
+        self.actor_optimizer.step()
+        self.target_actor.load_state_dict(self.actor.state_dict())
+        return loss.item()
+
     def actor_state_dicts(self) -> list[dict[str, torch.Tensor]]:
         return [self.actor.agent_state_dict(i) for i in range(self.num_agents)]

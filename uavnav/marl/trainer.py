@@ -252,6 +252,10 @@ class Trainer:
                     self._update()
         success = reached.all(axis=1)
         self.episodes_done += b
+        demos = cfg.exploration.demonstration_episodes
+        if demonstrating and self.episodes_done >= demos:
+            for _ in range(cfg.exploration.imitation_updates):
+                self.maddpg.imitate(self.buffer.sample(cfg.learner.batch_size, self.rng))
         episodes = self.window.episodes
         episodes["rewards"].extend(rewards.tolist())
         episodes["collisions"].extend(collisions.tolist())
