@@ -177,3 +177,17 @@ def test_port_plans_that_cannot_work_are_refused_before_any_socket(
 ) -> None:
     with pytest.raises(ValueError, match=match):
         SitlFleet(SitlConfig(num_vehicles=vehicles, endpoint=endpoint, port_stride=stride))
+
+
+def test_lockstep_step_of_absurd_length_is_refused_without_running() -> None:
+    sitl = SitlFleet(SitlConfig(num_vehicles=1, endpoint="tcp:127.0.0.1:0", lockstep=True))
+    try:
+        gcs = Gcs(sitl)
+        gcs.send(gcs.codec.command_long_encode(1, 1, M.MAV_CMD_USER_1, 0, 1, 2e9, 0, 0, 0, 0, 0))
+        assert gcs.acks(M.MAV_CMD_USER_1) == [M.MAV_RESULT_DENIED]
+        assert sitl.ticks_run == 0
+        gcs.send(gcs.codec.command_long_encode(1, 1, M.MAV_CMD_USER_1, 0, 1, 4, 0, 0, 0, 0, 0))
+        assert gcs.acks(M.MAV_CMD_USER_1) == [M.MAV_RESULT_DENIED, M.MAV_RESULT_ACCEPTED]
+        assert sitl.ticks_run == 4
+    finally:
+        sitl.stop()

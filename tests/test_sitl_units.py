@@ -175,3 +175,20 @@ def test_longitudes_wrap_across_the_antimeridian() -> None:
     east = ned_to_geo(origin, 0.0, 100.0, 0.0)
     assert -180.0 <= east.lon_deg < -179.99
     assert geo_to_ned(origin, east)[1] == pytest.approx(100.0, abs=1e-6)
+
+
+def test_integer_telemetry_fields_saturate_instead_of_failing() -> None:
+    from fdm.sitl.messages import Snapshot, TelemetryBuilder
+
+    builder = TelemetryBuilder(mavlink.MAVLink(None), GeoPoint(47.0, 8.0, 400.0), np.zeros(3))
+    fast = Snapshot(
+        time_s=1.0, pos_ned=np.array([0.0, 0.0, -1.0]), vel_ned=np.array([900.0, -900.0, 0.0]),
+        euler_rad=np.zeros(3), rates_body=np.zeros(3), accel_body=np.zeros(3), mag_body=np.zeros(3),
+        pressure_pa=95000.0, temperature_c=25.0, gps_fix=True, landed=False, armed=True,
+        crashed=False, sensors_ok=True,
+    )  # fmt: skip
+    codec = mavlink.MAVLink(None)
+    gpi = codec.decode(bytearray(builder.global_position_int(fast).pack(builder.codec)))
+    assert (gpi.vx, gpi.vy) == (32767, -32768)
+    raw = codec.decode(bytearray(builder.gps_raw_int(fast).pack(builder.codec)))
+    assert raw.vel == 65534

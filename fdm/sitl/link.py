@@ -35,6 +35,7 @@ M = mavlink
 COMPONENT_ID = 1
 LOCKSTEP_STEP_COMMAND = M.MAV_CMD_USER_1
 LOCKSTEP_RESET_COMMAND = M.MAV_CMD_USER_2
+MAX_LOCKSTEP_TICKS = 10_000  # one step request may not hold the fleet's thread for long (50 s at 200 Hz)
 THRUST_BODY_SET = 32  # ATTITUDE_TARGET_TYPEMASK_THRUST_BODY_SET
 GCS_AUTOPILOTS = {M.MAV_AUTOPILOT_INVALID}
 MAX_STATUSTEXT = 50
@@ -332,7 +333,8 @@ class VehicleLink:
         return M.MAV_RESULT_ACCEPTED
 
     def _lockstep_request(self, msg: mavlink.MAVLink_message, p: tuple[float, ...]) -> None:
-        if self._step_request is None or not _is_int(p[0]) or not _is_int(p[1]) or p[1] < 1:
+        ticks_ok = _is_int(p[1]) and 1 <= p[1] <= MAX_LOCKSTEP_TICKS
+        if self._step_request is None or not _is_int(p[0]) or not ticks_ok:
             self._ack(msg, LOCKSTEP_STEP_COMMAND, M.MAV_RESULT_DENIED)
             return
         header = msg.get_header()

@@ -186,11 +186,11 @@ class TelemetryBuilder:
 
     def global_position_int(self, s: Snapshot) -> mavlink.MAVLink_message:
         g = self._geo(s)
-        v = s.vel_ned
+        v = s.vel_ned * 100
         hdg = int(math.degrees(s.euler_rad[2]) % 360.0 * 100)
         return self.codec.global_position_int_encode(
-            self._ms(s), round(g.lat_deg * 1e7), round(g.lon_deg * 1e7), round(g.alt_m * 1000),
-            round((g.alt_m - self.home.alt_m) * 1000), int(v[0] * 100), int(v[1] * 100), int(v[2] * 100), hdg,
+            self._ms(s), _int32(g.lat_deg * 1e7), _int32(g.lon_deg * 1e7), _int32(g.alt_m * 1000),
+            _int32((g.alt_m - self.home.alt_m) * 1000), _int16(v[0]), _int16(v[1]), _int16(v[2]), hdg,
         )  # fmt: skip
 
     def gps_raw_int(self, s: Snapshot) -> mavlink.MAVLink_message:
@@ -200,8 +200,8 @@ class TelemetryBuilder:
         cog = int(math.degrees(math.atan2(v[1], v[0])) % 360.0 * 100) if speed > 0.2 else 65535
         fix = M.GPS_FIX_TYPE_3D_FIX if s.gps_fix else M.GPS_FIX_TYPE_NO_FIX
         return self.codec.gps_raw_int_encode(
-            int(s.time_s * 1e6), fix, round(g.lat_deg * 1e7), round(g.lon_deg * 1e7),
-            round(g.alt_m * 1000), 70, 120, int(speed * 100), cog, 14 if s.gps_fix else 0,
+            int(s.time_s * 1e6), fix, _int32(g.lat_deg * 1e7), _int32(g.lon_deg * 1e7),
+            _int32(g.alt_m * 1000), 70, 120, _saturate(speed * 100, 0, 65534), cog, 14 if s.gps_fix else 0,
         )  # fmt: skip
 
     def home_position(self, s: Snapshot) -> mavlink.MAVLink_message:
@@ -251,7 +251,7 @@ class TelemetryBuilder:
         g = self._geo(s)
         return self.codec.sim_state_encode(
             *q, e[0], e[1], e[2], a[0], a[1], a[2], w[0], w[1], w[2], g.lat_deg, g.lon_deg, g.alt_m,
-            0.0, 0.0, v[0], v[1], v[2], round(g.lat_deg * 1e7), round(g.lon_deg * 1e7),
+            0.0, 0.0, v[0], v[1], v[2], _int32(g.lat_deg * 1e7), _int32(g.lon_deg * 1e7),
         )  # fmt: skip
 
     def set_target(
@@ -262,3 +262,17 @@ class TelemetryBuilder:
         mask: int,
     ) -> None:
         self.target_q, self.target_rates, self.target_thrust, self.target_mask = q, rates, thrust, mask
+
+
+def _saturate(value: float, low: int, high: int) -> int:
+    """``value`` rounded into a field's integer range (a vehicle gone out of the field's range
+    reports the limit); NaN still raises ValueError, and the link drops that message."""
+    return round(min(max(value, low), high))
+
+
+def _int32(value: float) -> int:
+    return _saturate(value, -(2**31), 2**31 - 1)
+
+
+def _int16(value: float) -> int:
+    return _saturate(value, -(2**15), 2**15 - 1)
