@@ -60,6 +60,7 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path: Path) -> None:
         (("--vehicles", "2", "--spawn", str(spawn)), "spawn.yaml"),
         (("--signing-key", str(tmp_path / "missing.key")), "missing.key"),
         (("--home", "90,0,0"), "no poles"),
+        (("--seed", "-1"), "--seed"),
         (("--vehicles", "2", "--port-stride", "-10"), "--port-stride"),
         (("--vehicles", "2", "--endpoint", "tcp:127.0.0.1:65535"), "65545"),
         (("--spawn", str(binary)), "binary.yaml"),

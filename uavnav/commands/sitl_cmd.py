@@ -26,24 +26,53 @@ adds i*--port-stride to the port.
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--vehicles", type=int, default=1, metavar="N", help="number of vehicles (default 1)")
-    parser.add_argument("--personality", choices=("ardupilot", "px4"), default="ardupilot")
     parser.add_argument(
-        "--speedup", type=float, default=1.0, metavar="K", help="simulated seconds per wall second"
+        "--vehicles", type=int, default=1, metavar="N", help="number of vehicles, 1..250 (default 1)"
     )
     parser.add_argument(
-        "--home", metavar="LAT,LON,ALT", help="fleet home in degrees and metres above sea level"
+        "--personality",
+        choices=("ardupilot", "px4"),
+        default="ardupilot",
+        help="autopilot conventions: modes, thrust meaning, parameters, failsafes (default ardupilot)",
     )
     parser.add_argument(
-        "--spawn", type=Path, metavar="FILE", help="YAML list of [north_m, east_m(, yaw_deg)]"
+        "--speedup",
+        type=float,
+        default=1.0,
+        metavar="K",
+        help="simulated seconds per wall second, > 0 (default 1)",
     )
     parser.add_argument(
-        "--signing-key", type=Path, metavar="FILE", help="MAVLink2 signing key (hex or passphrase)"
+        "--home",
+        metavar="LAT,LON,ALT",
+        help="fleet home: latitude and longitude in degrees, altitude in metres above sea level "
+        "(default 47.397742,8.545594,488)",
     )
-    parser.add_argument("--seed", type=int, default=0, help="seed of sensor noise and turbulence")
+    parser.add_argument(
+        "--spawn",
+        type=Path,
+        metavar="FILE",
+        help="YAML list of one [north_m, east_m(, yaw_deg)] per vehicle, metres from home, "
+        "at least 1 m apart (default: a 3 m grid around home)",
+    )
+    parser.add_argument(
+        "--signing-key",
+        type=Path,
+        metavar="FILE",
+        help="MAVLink2 signing key file: 64 hex digits or a passphrase; unsigned, wrongly "
+        "signed and replayed frames are then dropped (default: no signing, everything accepted)",
+    )
+    parser.add_argument(
+        "--seed", type=int, default=0, help="seed of sensor noise and turbulence, >= 0 (default 0)"
+    )
     parser.add_argument("--lockstep", action="store_true", help="advance only on client step requests")
     parser.add_argument("--endpoint", metavar="SPEC", help="vehicle 0's connection string (see above)")
-    parser.add_argument("--port-stride", type=int, metavar="K", help="port offset between vehicles")
+    parser.add_argument(
+        "--port-stride",
+        type=int,
+        metavar="K",
+        help="port offset between vehicles, >= 0 (default 10 for ardupilot, 1 for px4)",
+    )
 
 
 def _parse_home(text: str) -> tuple[float, float, float]:
@@ -78,6 +107,8 @@ def _run(args: argparse.Namespace) -> int:
     from fdm.sitl.signing import load_key
     from fdm.sitl.transport import EndpointSpec
 
+    if args.seed < 0:
+        raise UserError(f"--seed {args.seed}: expected an integer >= 0")
     if args.port_stride is not None and args.port_stride < 0:
         raise UserError(f"--port-stride {args.port_stride}: expected an integer >= 0")
     if not 1 <= args.vehicles <= 250:
