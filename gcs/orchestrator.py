@@ -164,12 +164,20 @@ class Orchestrator:
         return now - started > budget
 
     def _land_everyone(self) -> None:
-        """Ctrl-C: every vehicle that might be flying is told to land, in parallel."""
+        """Ctrl-C: stop every bring-up, then tell every vehicle that is armed or flying to land, in
+        parallel, and wait for them (up to ``land_s``)."""
+        wall_limit = self.clock.wall_seconds(self.mission.timeouts.land_s) + 2.0
         for vehicle in self.vehicles:
-            if vehicle.conventions is not None and vehicle.phase not in (Phase.LANDED, Phase.FAILED):
+            vehicle.cancel_bring_up()
+        for vehicle in self.vehicles:
+            if vehicle.phase not in (Phase.LANDING, Phase.LANDED):
+                vehicle.wait_idle(wall_limit)
+        for vehicle in self.vehicles:
+            flying = vehicle.phase.airborne or vehicle.phase is Phase.LOST or vehicle.is_armed()
+            if vehicle.conventions is not None and flying and vehicle.phase is not Phase.LANDING:
                 vehicle.phase = Phase.LANDING
                 vehicle.start(vehicle.land_and_disarm)
-        deadline = time.monotonic() + self.clock.wall_seconds(self.mission.timeouts.land_s) + 2.0
+        deadline = time.monotonic() + wall_limit
         while any(v.busy for v in self.vehicles) and time.monotonic() < deadline:
             time.sleep(0.05)
 

@@ -64,6 +64,10 @@ _STREAMING = {Phase.PRESTREAM, Phase.ARMING, Phase.ASCENDING, Phase.AT_CRUISE, P
 _AIRBORNE = {Phase.ASCENDING, Phase.AT_CRUISE, Phase.FLYING, Phase.HOVERING, Phase.LANDING}
 
 
+class Cancelled(Exception):
+    """The mission was interrupted while this vehicle was still being brought up."""
+
+
 class Vehicle:
     """State and worker routines of one vehicle of the mission."""
 
@@ -115,6 +119,7 @@ class Vehicle:
         self.target_error_at_end_m: float | None = None
         self.stream_fallbacks: list[str] = []
         self._worker: threading.Thread | None = None
+        self._cancelled = threading.Event()
 
     # -- worker plumbing --------------------------------------------------------------------------
 
@@ -124,13 +129,25 @@ class Vehicle:
         def guarded() -> None:
             try:
                 job()
-            except (LinkError, CommandError, TimeoutError) as exc:
+            except (LinkError, CommandError, TimeoutError, Cancelled) as exc:
                 self.fail(str(exc))
             except Exception as exc:  # a bug or a wild packet must not take the fleet down
                 self.fail(f"{self.name}: {type(exc).__name__}: {exc}")
 
         self._worker = threading.Thread(target=guarded, name=f"{self.name}-worker", daemon=True)
         self._worker.start()
+
+    def cancel_bring_up(self) -> None:
+        """Stop a bring-up at its next step (before mode, arming or ascent)."""
+        self._cancelled.set()
+
+    def wait_idle(self, wall_timeout_s: float) -> None:
+        if self._worker is not None:
+            self._worker.join(wall_timeout_s)
+
+    def _check_cancelled(self) -> None:
+        if self._cancelled.is_set():
+            raise Cancelled(f"{self.name}: interrupted during {self.phase.value}")
 
     @property
     def busy(self) -> bool:
@@ -156,15 +173,19 @@ class Vehicle:
         self.stream_fallbacks = self.link.request_streams(TELEMETRY_RATES_HZ)
         self._read_conventions_params()
         self._wait_until(self.healthy, t.healthy_s, "settled position estimate and passed pre-arm checks")
+        self._check_cancelled()
         if self.conventions.needs_setpoint_prestream:
             self.set_phase(Phase.PRESTREAM)
             self.clock.sleep(self.conventions.prestream_s)
+        self._check_cancelled()
         self.set_phase(Phase.ARMING)
         self.set_mode_checked(self.conventions.attitude_mode.name)
+        self._check_cancelled()
         self._arm(deadline=self.clock.now() + t.healthy_s)
         self._wait_until(self.is_armed, t.command_ack_s * (t.command_retries + 1), "the armed flag")
         estimate = self.estimator.estimate()
         self.hold_ned = estimate.pos_ned.copy()
+        self._check_cancelled()
         self.set_phase(Phase.ASCENDING)
 
     def healthy(self) -> bool:
