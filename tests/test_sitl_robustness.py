@@ -4,14 +4,16 @@ SET_MODE. Driven in-process (real frames into vehicle 1's endpoint, the fleet ad
 test's thread), so nothing here depends on the wall clock."""
 
 import math
+import socket
 import struct
+import time
 
 import numpy as np
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from fdm.sitl.params import ParamStore
-from fdm.sitl.personality import ArduCopterMode, ArduPilotPersonality, Px4Personality
+from fdm.sitl.personality import ArduCopterMode, ArduPilotPersonality, Personality, Px4Personality
 from fdm.sitl.server import SitlConfig, SitlFleet
 
 M = mavlink
@@ -191,3 +193,35 @@ def test_lockstep_step_of_absurd_length_is_refused_without_running() -> None:
         assert sitl.ticks_run == 4
     finally:
         sitl.stop()
+
+
+def test_a_connection_flood_costs_only_the_oldest_clients() -> None:
+    from fdm.sitl.transport import MAX_TCP_CLIENTS
+
+    sitl = SitlFleet(SitlConfig(num_vehicles=1, endpoint="tcp:127.0.0.1:0", speedup=2.0)).start()
+    clients: list[socket.socket] = []
+    try:
+        spec = sitl.endpoints[0].spec
+        for _ in range(MAX_TCP_CLIENTS + 2):
+            clients.append(socket.create_connection((spec.host, spec.port)))
+            time.sleep(0.02)  # accepted in order
+        deadline = time.monotonic() + 5
+        while sitl.transports[0].peer_count < MAX_TCP_CLIENTS and time.monotonic() < deadline:
+            time.sleep(0.02)
+        time.sleep(0.2)
+        assert sitl.transports[0].peer_count == MAX_TCP_CLIENTS
+        clients[0].settimeout(3.0)
+        while clients[0].recv(65536):  # the oldest was closed by the vehicle (after any telemetry)
+            pass
+        clients[-1].settimeout(3.0)
+        assert mavlink.MAVLink(None).parse_buffer(clients[-1].recv(65536))  # the newest hears it
+    finally:
+        for client in clients:
+            client.close()
+        sitl.stop()
+
+
+@pytest.mark.parametrize("personality", [ArduPilotPersonality(), Px4Personality()])
+def test_takeoff_to_an_infinite_altitude_means_the_default_one(personality: Personality) -> None:
+    for alt in (INF, -INF, NAN):
+        assert personality.takeoff_altitude(alt, 488.0, 2.5) == 2.5

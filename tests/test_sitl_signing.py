@@ -137,3 +137,31 @@ def test_outgoing_signatures_follow_the_clock_so_a_late_signed_gcs_accepts_them(
         assert gcs.parse_buffer(sent[-1])[0].get_type() == "HEARTBEAT"
     finally:
         fleet.stop()
+
+
+def test_unsigned_datagrams_cannot_take_the_signed_gcs_out_of_the_peer_list() -> None:
+    fleet = SitlFleet(SitlConfig(num_vehicles=1, signing_key=KEY, endpoint="udpin:127.0.0.1:0"))
+    fleet.start()
+    socks: list[socket.socket] = []
+    try:
+        spec = fleet.endpoints[0].spec
+        transport = fleet.transports[0]
+        gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        socks.append(gcs)
+        signed = codec(KEY)
+        gcs.sendto(bytes(signed.heartbeat_encode(6, 8, 0, 0, 0).pack(signed)), (spec.host, spec.port))
+        settle(fleet, lambda: transport.peer_count == 1)
+        unsigned = codec(None)
+        heartbeat = bytes(unsigned.heartbeat_encode(6, 8, 0, 0, 0).pack(unsigned))
+        for _ in range(2 * 8):  # more source ports than the peer list holds
+            attacker = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            socks.append(attacker)
+            attacker.sendto(heartbeat, (spec.host, spec.port))
+        settle(fleet, lambda: fleet.links[0].counters.unsigned_rejected == 16)
+        assert transport.peer_count == 1
+        gcs.settimeout(3.0)
+        assert signed.parse_buffer(gcs.recv(65536))  # telemetry still reaches the signed GCS
+    finally:
+        for sock in socks:
+            sock.close()
+        fleet.stop()

@@ -106,8 +106,9 @@ class VehicleLink:
 
     # ---- inbound ------------------------------------------------------------------------------
 
-    def receive(self, peer: object, data: bytes, datagram: bool) -> None:
-        """Bytes from one peer (a TCP connection or a UDP datagram); never raises."""
+    def receive(self, peer: object, data: bytes, datagram: bool) -> bool:
+        """Bytes from one peer (a TCP connection or a UDP datagram); never raises. True when at
+        least one frame in them passed the signature check (every frame does without a key)."""
         splitter = self._splitters.get(peer)
         if splitter is None:
             if len(self._splitters) > 64:
@@ -120,29 +121,33 @@ class VehicleLink:
             frames = []
         if datagram:
             splitter.end_of_datagram()
+        accepted = False
         for msg in frames:
-            self._dispatch(msg)
+            accepted = self._dispatch(msg) or accepted
+        return accepted
 
-    def _dispatch(self, msg: mavlink.MAVLink_message) -> None:
+    def _dispatch(self, msg: mavlink.MAVLink_message) -> bool:
+        """Act on one frame; False when its signature was refused."""
         verdict = self._checker.check(msg)
         if verdict is not Verdict.ACCEPTED:
             name = VERDICT_COUNTER[verdict]
             setattr(self.counters, name, getattr(self.counters, name) + 1)
-            return
+            return False
         target_sys = getattr(msg, "target_system", 0)
         target_comp = getattr(msg, "target_component", 0)
         if target_sys not in (0, self.sysid) or target_comp not in (0, COMPONENT_ID):
             self.counters.wrong_target += 1
-            return
+            return True
         name = msg.get_type()
         self.counters.by_type[name] = self.counters.by_type.get(name, 0) + 1
         handler = self._handlers.get(msg.get_msgId())
         if handler is None:
-            return
+            return True
         try:
             handler(msg)
         except Exception:  # a valid frame with absurd field values must not stop the vehicle
             self.counters.by_type["handler_error"] = self.counters.by_type.get("handler_error", 0) + 1
+        return True
 
     # ---- outbound -----------------------------------------------------------------------------
 

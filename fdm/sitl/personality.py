@@ -19,6 +19,7 @@ seconds triggers COM_OBL_RC_ACT.
 
 import abc
 import enum
+import math
 from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -259,7 +260,7 @@ class ArduPilotPersonality(Personality):
         return ArduCopterMode.BRAKE
 
     def takeoff_altitude(self, param7: float, home_alt_m: float, default_m: float) -> float:
-        return param7 if param7 == param7 and param7 > 0 else default_m  # relative to home
+        return param7 if math.isfinite(param7) and param7 > 0 else default_m  # relative to home
 
     def heartbeat_loss_action(self, value: float) -> FailsafeAction:
         return FailsafeAction.NONE if value <= 0 else FailsafeAction.LAND
@@ -370,7 +371,7 @@ class Px4Personality(Personality):
 
     def takeoff_altitude(self, param7: float, home_alt_m: float, default_m: float) -> float:
         # PX4 reads param7 as altitude above mean sea level; NaN means MIS_TAKEOFF_ALT
-        if param7 != param7:
+        if not math.isfinite(param7):
             return default_m
         return max(param7 - home_alt_m, 0.5)
 

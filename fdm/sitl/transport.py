@@ -22,6 +22,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 MAX_UDP_PEERS = 8
+MAX_TCP_CLIENTS = 16
 _RECV_SIZE = 65536
 
 
@@ -74,8 +75,9 @@ def client_urls(spec: EndpointSpec) -> tuple[str, str]:
     return f"udpout:{host}:{spec.port}", f"udpout://{host}:{spec.port}"
 
 
-# (peer id, bytes, whether the bytes are one complete datagram)
-Receiver = Callable[[object, bytes, bool], None]
+# (peer id, bytes, whether the bytes are one complete datagram) -> whether any frame in them was
+# accepted (decoded and, with a signing key, correctly signed): only such a sender becomes a peer
+Receiver = Callable[[object, bytes, bool], bool]
 
 
 class Transport(abc.ABC):
@@ -114,6 +116,8 @@ class TcpServerTransport(Transport):
             return
         conn.setblocking(False)
         conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        if len(self._clients) >= MAX_TCP_CLIENTS:  # a connection flood costs the oldest client only
+            self._drop(self._clients[0])
         self._clients.append(conn)
         self.peer_count = len(self._clients)
         self._selector.register(conn, selectors.EVENT_READ, lambda: self._read(conn))
@@ -183,11 +187,13 @@ class UdpTransport(Transport):
                 return
             except OSError:
                 return  # e.g. ICMP port unreachable reported on a later recv
-            if self.spec.kind is LinkKind.UDP_IN and addr not in self._peers:
+            accepted = self._receiver(addr, data, True)
+            if accepted and self.spec.kind is LinkKind.UDP_IN and addr not in self._peers:
+                # learnt only from accepted frames, so unsigned or junk datagrams from many source
+                # ports cannot push the real GCS out of the peer list
                 self._peers.append(addr)
                 del self._peers[:-MAX_UDP_PEERS]
                 self.peer_count = len(self._peers)
-            self._receiver(addr, data, True)
 
     def send(self, data: bytes) -> None:
         for addr in self._peers:
