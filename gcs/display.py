@@ -20,9 +20,10 @@ def fleet_table(orchestrator: Orchestrator) -> str:
         others = np.delete(pos, i, axis=0)
         nearest = np.nanmin(np.linalg.norm(others - pos[i], axis=1)) if len(others) else np.nan
         quality = vehicle.link.counters.quality
+        link = f"{quality:5.0%}" if np.isfinite(quality) else "  n/a"
         lines.append(
             f"{vehicle.name:<10} {vehicle.phase.value:<16} {distance:11.2f} {nearest:10.2f} "
-            f"{-pos[i, 2]:6.2f} {quality:5.0%}"
+            f"{-pos[i, 2]:6.2f} {link}"
         )
     return "\n".join(lines)
 

@@ -9,6 +9,7 @@ the mission (world, agent count, layout, cruise altitude), via :func:`uavnav.con
 """
 
 import dataclasses
+from pathlib import Path
 from typing import Any
 
 from gcs.mission import AUTO_POLICY, MissionConfig
@@ -50,6 +51,9 @@ def choose_policy(mission: MissionConfig, source: str) -> ChosenPolicy:
                 f"set 'policy: {scripted_name(n)}' (scripted heading controller) or a checkpoint path"
             )
         name = shipped
+    beside_mission = Path(source).parent / name
+    if name.endswith(".pt") and not Path(name).is_absolute() and beside_mission.is_file():
+        name = str(beside_mission)  # a checkpoint path in a mission file is relative to that file
     model = load_model(name)
     if model.spec.world != "fleet":
         raise UserError(

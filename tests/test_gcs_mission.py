@@ -117,3 +117,30 @@ def test_an_agent_count_with_no_fitting_model_is_refused(tmp_path: Path) -> None
         UserError, match="key 'policy': no shipped fleet model for 11 agents; set 'policy: fleet-n11"
     ):
         choose_policy(load_mission(path), str(path))
+
+
+@pytest.mark.parametrize(
+    "policy, message",
+    [
+        ("fleet-n5-scripted", "policy fleet-n5-scripted: trained for 5 agents, the mission has 2"),
+        ("particle-n3-safe-maddpg", "particle-n3-safe-maddpg was trained for the particle world, not fleet"),
+        ("no-such-model", "no-such-model"),
+    ],
+)
+def test_a_policy_that_does_not_fit_the_mission_is_refused(tmp_path: Path, policy: str, message: str) -> None:
+    from gcs.policy_choice import choose_policy
+    from uavnav.errors import UserError
+
+    path = write(tmp_path, BASE + f"policy: {policy}\n")
+    with pytest.raises(UserError) as info:
+        choose_policy(load_mission(path), str(path))
+    assert message in str(info.value)
+    assert "\n" not in str(info.value)
+
+
+def test_the_scripted_policy_fits_its_agent_count(tmp_path: Path) -> None:
+    from gcs.policy_choice import choose_policy
+
+    path = write(tmp_path, BASE + "policy: fleet-n2-scripted\ncruise_alt_m: 1.0\n")
+    chosen = choose_policy(load_mission(path), str(path))
+    assert chosen.name == "fleet-n2-scripted" and chosen.params.cruise_alt_m == 1.0
