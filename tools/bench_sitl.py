@@ -19,6 +19,7 @@ as an upper bound on cost.
 
 import argparse
 import json
+import math
 import multiprocessing as mp
 import selectors
 import socket
@@ -166,9 +167,15 @@ def run_fleet(num_vehicles: int, seconds: float) -> dict[str, float]:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", action="store_true", help="print one JSON object")
-    parser.add_argument("--max-vehicles", type=int, default=40)
-    parser.add_argument("--seconds", type=float, default=4.0, help="measurement window per N")
+    parser.add_argument("--max-vehicles", type=int, default=40, help="largest N to try, >= 1 (default 40)")
+    parser.add_argument(
+        "--seconds", type=float, default=4.0, help="measurement window per N, > 0 (default 4)"
+    )
     args = parser.parse_args(argv)
+    if args.max_vehicles < 1:
+        parser.error(f"--max-vehicles {args.max_vehicles}: expected an integer >= 1")
+    if not (args.seconds > 0 and math.isfinite(args.seconds)):
+        parser.error(f"--seconds {args.seconds}: expected a number > 0")
     sizes = [1, *range(5, args.max_vehicles + 1, 5)]
     best: dict[str, float] | None = None
     results = []
