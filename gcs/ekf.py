@@ -35,6 +35,7 @@ class EkfNoise:
     gps_velocity_m_s: float = 0.15
     baro_m: float = 0.15
     reinit_after_rejections: int = 15
+    gps_latency_s: float = 0.0  # age of a fix when it arrives; fused as p(t - L) ~ p(t) - L v(t)
 
 
 def rotation_body_to_ned(roll: float, pitch: float, yaw: float) -> np.ndarray:
@@ -135,6 +136,7 @@ class PositionEkf:
         v_std = vertical_std_m or n.gps_vertical_m
         H = np.zeros((3, STATE_DIM))
         H[:, _P] = np.eye(3)
+        H[:, _V] = -n.gps_latency_s * np.eye(3)
         accepted = self._gated_update(pos_ned, H, np.diag([h_std**2, h_std**2, v_std**2]))
         if not accepted and self._rejections_in_a_row >= n.reinit_after_rejections:
             self.initialise(pos_ned, baro_alt_m=None)

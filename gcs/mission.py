@@ -110,6 +110,13 @@ class TimeoutsConfig:
 
 
 @dataclasses.dataclass(frozen=True)
+class EkfConfig:
+    """Estimator settings that depend on the vehicles' sensors."""
+
+    gps_latency_s: float = setting(0.0, ge=0.0, le=1.0)  # how old a GPS fix is when it arrives
+
+
+@dataclasses.dataclass(frozen=True)
 class SitlConfig:
     """The local fleet started for ``connection: sitl`` vehicles (``uavnav sitl`` as a subprocess)."""
 
@@ -131,6 +138,7 @@ class MissionConfig:
     min_separation_m: float = setting(0.5, gt=0.0)
     geofence: GeofenceConfig = GeofenceConfig()
     timeouts: TimeoutsConfig = TimeoutsConfig()
+    ekf: EkfConfig = EkfConfig()
     end_action: EndAction = EndAction.LAND
     signing_key: str | None = None
     sitl: SitlConfig | None = None

@@ -15,6 +15,7 @@ import numpy as np
 
 from gcs.clock import MissionClock
 from gcs.display import LiveTable
+from gcs.ekf import EkfNoise
 from gcs.link import read_signing_key
 from gcs.local_sitl import LocalSitl, LocalSitlError
 from gcs.mission import SITL, LinkBackend, MissionConfig, Personality, SitlConfig
@@ -97,6 +98,7 @@ def fly_mission(
                 out_dir,
                 keys[i],
                 v.backend,
+                EkfNoise(gps_latency_s=mission.ekf.gps_latency_s),
             )
             for i, v in enumerate(mission.vehicles)
         ]

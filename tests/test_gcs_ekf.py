@@ -108,3 +108,25 @@ def test_the_estimator_drops_non_finite_telemetry_instead_of_poisoning_the_ekf()
     assert np.isfinite(estimate.pos_ned).all() and np.isfinite(estimate.euler_rad).all()
     assert np.allclose(estimate.pos_ned, [0.0, 0.0, -1.0], atol=0.05)
     assert estimator.malformed == 4
+
+
+def test_modelling_gps_latency_removes_the_lag_of_delayed_fixes() -> None:
+    """Fixes 0.2 s old: fused as p(t - L) ~ p(t) - L v(t) they no longer drag the estimate back."""
+    from gcs.ekf import EkfNoise
+
+    latency_steps = int(0.2 * IMU_HZ)
+    rmse = {}
+    for latency in (0.0, 0.2):
+        rng = np.random.default_rng(4)
+        ekf = PositionEkf(EkfNoise(gps_latency_s=latency))
+        history, errors = [], []
+        for t, pos, rotation, imu, gps, gps_vel, _ in synthetic_flight(30.0, rng):
+            history.append((gps, gps_vel))
+            ekf.predict(1.0 / IMU_HZ, imu, rotation)
+            old_gps, old_vel = history[-latency_steps] if len(history) > latency_steps else (None, None)
+            if old_gps is not None:
+                ekf.update_gps(old_gps, old_vel)
+            if t > 5.0:
+                errors.append(np.linalg.norm(ekf.pos_ned[:2] - pos[:2]))
+        rmse[latency] = np.sqrt(np.mean(np.square(errors)))
+    assert rmse[0.2] < 0.8 * rmse[0.0]
