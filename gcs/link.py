@@ -410,8 +410,9 @@ class MavlinkLink(TelemetryLink):
             if not self.clock.wait(waiter.event, deadline - self.clock.now()):
                 return None
 
-    def command_long(self, command: int, *params: float) -> None:
-        """Send COMMAND_LONG and wait for MAV_RESULT_ACCEPTED, retrying on silence.
+    def command_long(self, command: int, *params: float, retries: int | None = None) -> None:
+        """Send COMMAND_LONG and wait for MAV_RESULT_ACCEPTED, retrying on silence (``retries``
+        re-sends, the link's default unless given).
 
         IN_PROGRESS extends the wait; TEMPORARILY_REJECTED is retried; any other refusal raises
         :class:`CommandError` at once, as does silence after every retry.
@@ -419,7 +420,7 @@ class MavlinkLink(TelemetryLink):
         name = command_name(command)
         with self.ack_wait(command) as waiter:
             last = "was never acknowledged"
-            for attempt in range(self.retries + 1):
+            for attempt in range((self.retries if retries is None else retries) + 1):
                 self.send_command(command, *params, confirmation=attempt)
                 ack = self.await_ack(waiter, self.ack_timeout_s)
                 if ack is None:
@@ -470,7 +471,10 @@ class MavlinkLink(TelemetryLink):
         for message_type, rate in rates_hz.items():
             message_id = getattr(mavlink, f"MAVLINK_MSG_ID_{message_type}")
             try:
-                self.command_long(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, message_id, 1e6 / rate)
+                # few retries: a vehicle that ignores the command gets the legacy request instead
+                self.command_long(
+                    mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, message_id, 1e6 / rate, retries=min(self.retries, 3)
+                )
             except CommandError:
                 group = _LEGACY_STREAM_OF.get(message_type, mavlink.MAV_DATA_STREAM_ALL)
                 fallbacks[group] = max(rate, fallbacks.get(group, 0.0))

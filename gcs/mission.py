@@ -101,7 +101,7 @@ class TimeoutsConfig:
     connect_s: float = setting(30.0, gt=0.0)
     healthy_s: float = setting(30.0, gt=0.0)
     command_ack_s: float = setting(1.0, gt=0.0)
-    command_retries: int = setting(4, ge=0)
+    command_retries: int = setting(8, ge=0)  # 9 tries: 0.36^9 ~ 1e-4 failure on a 20 %-loss link
     ascent_s: float = setting(20.0, gt=0.0)
     reach_s: float = setting(90.0, gt=0.0)
     hover_s: float = setting(3.0, ge=0.0)
