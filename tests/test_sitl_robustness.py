@@ -225,3 +225,22 @@ def test_a_connection_flood_costs_only_the_oldest_clients() -> None:
 def test_takeoff_to_an_infinite_altitude_means_the_default_one(personality: Personality) -> None:
     for alt in (INF, -INF, NAN):
         assert personality.takeoff_altitude(alt, 488.0, 2.5) == 2.5
+
+
+def test_absurd_message_interval_reads_back_as_the_longest_one(gcs: Gcs) -> None:
+    gcs.sitl.advance_periods(2)
+    hb = M.MAVLINK_MSG_ID_HEARTBEAT
+    gcs.send(gcs.codec.command_long_encode(1, 1, M.MAV_CMD_SET_MESSAGE_INTERVAL, 0, hb, 3e38, 0, 0, 0, 0, 0))
+    gcs.received.clear()
+    gcs.send(gcs.codec.command_long_encode(1, 1, M.MAV_CMD_GET_MESSAGE_INTERVAL, 0, hb, 0, 0, 0, 0, 0, 0))
+    assert gcs.acks(M.MAV_CMD_GET_MESSAGE_INTERVAL) == [M.MAV_RESULT_ACCEPTED]
+    assert [m.interval_us for m in gcs.of_type("MESSAGE_INTERVAL")] == [2**31 - 1]
+    assert gcs.link.counters.tx_errors == 0
+
+
+def test_thrust_body_flag_without_the_extension_field_uses_thrust(gcs: Gcs) -> None:
+    gcs.sitl.advance_periods(2)
+    thrust_body_set = 32
+    gcs.send(gcs.codec.set_attitude_target_encode(0, 1, 1, thrust_body_set, [1, 0, 0, 0], 0, 0, 0, 0.7))
+    assert gcs.link.counters.by_type.get("handler_error", 0) == 0
+    assert gcs.link.flight.setpoint is not None

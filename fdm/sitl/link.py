@@ -333,7 +333,12 @@ class VehicleLink:
             return M.MAV_RESULT_DENIED
         msg_id = int(msg_id)
         interval = self.schedule.interval_s(msg_id)
-        interval_us = 0 if msg_id not in STREAMED else -1 if interval is None else int(interval * 1e6)
+        if msg_id not in STREAMED:
+            interval_us = 0
+        elif interval is None:
+            interval_us = -1
+        else:  # MESSAGE_INTERVAL.interval_us is an int32: absurdly long intervals read as the longest
+            interval_us = min(round(interval * 1e6), 2**31 - 1)
         self._after_ack.append(self.codec.message_interval_encode(msg_id, interval_us))
         return M.MAV_RESULT_ACCEPTED
 
@@ -399,8 +404,8 @@ class VehicleLink:
         if mask & M.ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE:
             hover = self.params.values.get("MPC_THR_HOVER", 0.5)
             thrust_in = 0.5 if self.personality.thrust is ThrustMeaning.CLIMB_RATE else float(hover)
-        elif mask & THRUST_BODY_SET:
-            thrust_in = -float(msg.thrust_body[2])
+        elif mask & THRUST_BODY_SET and getattr(msg, "thrust_body", None) is not None:
+            thrust_in = -float(msg.thrust_body[2])  # dialects without the extension fall back to thrust
         else:
             thrust_in = float(msg.thrust)
         if not all(map(math.isfinite, (roll, pitch, yaw_rate, thrust_in))):
