@@ -49,6 +49,11 @@ def test_safe_maddpg_smoke_run_on_the_in_process_fleet(tiny_config: Path, tmp_pa
     model = load_model(str(run_dir / "model.pt"))
     assert model.spec.world == "fleet" and model.safety is not None
     assert model.info["safety_fit_mse"] is not None
+    figures = tmp_path / "figures"
+    plot = ["plot", str(run_dir), "--out", str(figures), "--test-runs", "2", "--test-episodes", "1"]
+    assert main(plot) == 0
+    drawn = sorted(p.name.split("_fleet")[0] for p in figures.glob("*.png"))
+    assert drawn == ["fig6_10", "fig6_11", "fig6_12", "fig6_13", "fig6_14", "fig6_15", "fig6_9"]
 
 
 def test_the_same_config_trains_through_a_lockstep_sitl_fleet(tiny_config: Path, tmp_path: Path) -> None:
