@@ -244,3 +244,12 @@ def test_thrust_body_flag_without_the_extension_field_uses_thrust(gcs: Gcs) -> N
     gcs.send(gcs.codec.set_attitude_target_encode(0, 1, 1, thrust_body_set, [1, 0, 0, 0], 0, 0, 0, 0.7))
     assert gcs.link.counters.by_type.get("handler_error", 0) == 0
     assert gcs.link.flight.setpoint is not None
+
+
+def test_autopilot_version_reports_each_stacks_own_release(gcs: Gcs) -> None:
+    gcs.sitl.advance_periods(2)
+    gcs.received.clear()
+    gcs.send(gcs.codec.command_long_encode(1, 1, M.MAV_CMD_REQUEST_MESSAGE, 0, 148, 0, 0, 0, 0, 0, 0))
+    (version,) = gcs.of_type("AUTOPILOT_VERSION")
+    major = version.flight_sw_version >> 24
+    assert major == (4 if gcs.link.personality.name == "ardupilot" else 1)

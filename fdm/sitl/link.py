@@ -40,7 +40,6 @@ THRUST_BODY_SET = 32  # ATTITUDE_TARGET_TYPEMASK_THRUST_BODY_SET
 GCS_AUTOPILOTS = {M.MAV_AUTOPILOT_INVALID}
 MAX_STATUSTEXT = 50
 MAX_MESSAGE_INTERVAL_ID = 0xFFFF  # MESSAGE_INTERVAL.message_id is a uint16
-FLIGHT_SW_VERSION = (4 << 24) | (5 << 16) | (0 << 8) | 255  # 4.5.0 official
 VERDICT_COUNTER = {
     Verdict.UNSIGNED: "unsigned_rejected",
     Verdict.BAD_SIGNATURE: "bad_signature",
@@ -227,7 +226,7 @@ class VehicleLink:
     def _autopilot_version(self) -> mavlink.MAVLink_message:
         uid = 0x5541_564E_0000_0000 + self.sysid  # "UAVN" + system id
         return self.codec.autopilot_version_encode(
-            self.personality.capabilities, FLIGHT_SW_VERSION, 0, 0, 0,
+            self.personality.capabilities, self.personality.flight_sw_version, 0, 0, 0,
             [0] * 8, [0] * 8, [0] * 8, 0, 0, uid,
         )  # fmt: skip
 

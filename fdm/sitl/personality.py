@@ -124,6 +124,7 @@ class Personality(abc.ABC):
     arm_text: str
     hold_after_landing: bool  # switch to the hold mode when auto-disarmed after landing
     set_mode_ack_command: int  # the COMMAND_ACK.command that answers a SET_MODE message
+    flight_sw_version: int  # AUTOPILOT_VERSION: major << 24 | minor << 16 | patch << 8 | 255 (official)
 
     @abc.abstractmethod
     def custom_mode(self, mode: Mode) -> int: ...
@@ -206,6 +207,7 @@ class ArduPilotPersonality(Personality):
     arm_text = "Arming motors"
     hold_after_landing = False
     set_mode_ack_command = mavlink.MAVLINK_MSG_ID_SET_MODE
+    flight_sw_version = (4 << 24) | (5 << 16) | 255  # Copter 4.5.0
     params = (
         ParamSpec("SYSID_THISMAV", 1, _INT, "this vehicle's MAVLink system id (read only here)"),
         ParamSpec("GUID_TIMEOUT", 3.0, _REAL, "s without SET_ATTITUDE_TARGET before levelling and holding"),
@@ -308,6 +310,7 @@ class Px4Personality(Personality):
     arm_text = "Armed by external command"
     hold_after_landing = True
     set_mode_ack_command = mavlink.MAV_CMD_DO_SET_MODE
+    flight_sw_version = (1 << 24) | (14 << 16) | 255  # PX4 v1.14.0 (a GCS judges features by it)
     params = (
         ParamSpec("MAV_SYS_ID", 1, _INT, "this vehicle's MAVLink system id (read only here)"),
         ParamSpec("COM_OF_LOSS_T", 1.0, _REAL, "s without offboard setpoints before COM_OBL_RC_ACT"),
