@@ -17,6 +17,7 @@ from uavnav.config import InvalidValue, load_config, setting
 
 SITL = "sitl"
 AUTO_POLICY = "auto"
+_PYMAVLINK_SCHEMES = ("tcp:", "tcpin:", "udp:", "udpin:", "udpout:", "udpbcast:", "/dev/", "COM")
 
 
 class EndAction(enum.Enum):
@@ -78,6 +79,18 @@ class VehicleConfig:
     def __post_init__(self) -> None:
         if not self.name or not self.name.replace("-", "").replace("_", "").isalnum():
             raise InvalidValue("name", self.name, "a non-empty name of letters, digits, '-' or '_'")
+        if self.connection != SITL:
+            if self.backend is LinkBackend.MAVSDK and "://" not in self.connection:
+                raise InvalidValue(
+                    "connection", self.connection, "a MAVSDK URL such as udpin://0.0.0.0:14540"
+                )
+            pymavlink_url = self.connection.startswith(_PYMAVLINK_SCHEMES) and "://" not in self.connection
+            if self.backend is LinkBackend.PYMAVLINK and not pymavlink_url:
+                raise InvalidValue(
+                    "connection",
+                    self.connection,
+                    "'sitl' or a pymavlink URL (tcp:HOST:PORT, udpin:HOST:PORT, udpout:HOST:PORT, serial)",
+                )
 
 
 @dataclasses.dataclass(frozen=True)

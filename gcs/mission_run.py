@@ -35,8 +35,11 @@ def default_run_dir() -> Path:
 
 
 def _signing_key(path: str | None, source: str, key: str) -> bytes | None:
+    """The key from ``path``, which is relative to the mission file when it is not absolute."""
     if path is None:
         return None
+    if not Path(path).is_absolute() and (Path(source).parent / path).is_file():
+        path = str(Path(source).parent / path)
     try:
         return read_signing_key(path)
     except (OSError, UnicodeDecodeError) as exc:

@@ -72,6 +72,14 @@ def test_targets_in_ned_and_global_land_in_one_frame(tmp_path: Path) -> None:
             "key 'vehicles[0].target.ned_m': got None, expected exactly one of 'ned_m' or 'lat_lon_alt'",
         ),
         (
+            lambda t: t.replace("system_id: 1,", "system_id: 1, connection: 'udp://:14540',"),
+            "key 'vehicles[0].connection': got 'udp://:14540', expected 'sitl' or a pymavlink URL",
+        ),
+        (
+            lambda t: t.replace("system_id: 1,", "system_id: 1, backend: mavsdk, connection: 'tcp:h:1',"),
+            "key 'vehicles[0].connection': got 'tcp:h:1', expected a MAVSDK URL",
+        ),
+        (
             lambda t: t.replace("lat: 47.0", "lat: 97.0"),
             "key 'origin.lat': got 97.0, expected a number >= -90 and <= 90",
         ),
