@@ -1,5 +1,6 @@
 """A non-editable install ships the package data: JSBSim models, configs, trained checkpoints."""
 
+import shutil
 import subprocess
 import sys
 import zipfile
@@ -23,6 +24,15 @@ def shipped_source_files() -> dict[str, Path]:
 
 
 def test_wheel_carries_every_data_file(tmp_path: Path) -> None:
+    # build from a copy, so the build leaves nothing (build/, *.egg-info) in the source tree
+    source = tmp_path / "source"
+    shutil.copytree(
+        ROOT,
+        source,
+        ignore=shutil.ignore_patterns(
+            ".git", ".venv", "build", "runs", "*.egg-info", "__pycache__", ".*_cache"
+        ),
+    )
     subprocess.run(
         [
             sys.executable,
@@ -34,7 +44,7 @@ def test_wheel_carries_every_data_file(tmp_path: Path) -> None:
             "-q",
             "-w",
             str(tmp_path),
-            str(ROOT),
+            str(source),
         ],
         check=True,
         capture_output=True,
