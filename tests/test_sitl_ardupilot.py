@@ -237,3 +237,21 @@ def test_lockstep_advances_only_on_steps() -> None:
         assert fleet.fleet.truth().pos_ned[1, :2] == pytest.approx([10.0, 5.0], abs=0.05)
     finally:
         fleet.stop()
+
+
+def test_gps_raw_int_is_the_noisy_receiver_and_global_position_the_truth(sitl: SitlFleet) -> None:
+    """A vehicle resting on the ground: GPS_RAW_INT scatters with the GPS noise model (0.3 m by
+    default), GLOBAL_POSITION_INT (the simulator's own position) stays put."""
+    conn = connect(sitl.endpoints[0].url)
+    command(conn, M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_GPS_RAW_INT, 100_000)
+    drain(conn)
+    raw_lat, true_lat = [], []
+    while len(raw_lat) < 20 or len(true_lat) < 20:
+        msg = conn.recv_match(type=["GPS_RAW_INT", "GLOBAL_POSITION_INT"], blocking=True, timeout=5)
+        assert msg is not None
+        (raw_lat if msg.get_type() == "GPS_RAW_INT" else true_lat).append(msg.lat)
+    metres_per_unit = 1e-7 * math.pi / 180.0 * 6_371_000.0
+    raw_spread_m = (max(raw_lat) - min(raw_lat)) * metres_per_unit
+    true_spread_m = (max(true_lat) - min(true_lat)) * metres_per_unit
+    assert raw_spread_m > 0.2
+    assert true_spread_m < 0.02

@@ -178,7 +178,7 @@ def test_longitudes_wrap_across_the_antimeridian() -> None:
 
 
 def test_integer_telemetry_fields_saturate_instead_of_failing() -> None:
-    from fdm.sitl.messages import Snapshot, TelemetryBuilder
+    from fdm.sitl.messages import GpsFix, Snapshot, TelemetryBuilder
 
     builder = TelemetryBuilder(mavlink.MAVLink(None), GeoPoint(47.0, 8.0, 400.0), np.zeros(3))
     fast = Snapshot(
@@ -186,6 +186,9 @@ def test_integer_telemetry_fields_saturate_instead_of_failing() -> None:
         euler_rad=np.zeros(3), rates_body=np.zeros(3), accel_body=np.zeros(3), mag_body=np.zeros(3),
         pressure_pa=95000.0, temperature_c=25.0, gps_fix=True, landed=False, armed=True,
         crashed=False, sensors_ok=True,
+        gps=GpsFix(
+            time_s=1.0, lat_deg=47.0, lon_deg=8.0, alt_m=401.0, vel_ned=np.array([900.0, -900.0, 0.0])
+        ),
     )  # fmt: skip
     codec = mavlink.MAVLink(None)
     gpi = codec.decode(bytearray(builder.global_position_int(fast).pack(builder.codec)))

@@ -34,6 +34,17 @@ SENSORS_PRESENT = (
 )
 
 
+@dataclass(frozen=True)
+class GpsFix:
+    """The latest fix of the vehicle's simulated GPS receiver (``fdm.sensors``), not the truth."""
+
+    time_s: float
+    lat_deg: float
+    lon_deg: float
+    alt_m: float
+    vel_ned: np.ndarray
+
+
 @dataclass
 class Snapshot:
     """One vehicle at one simulated instant, in the fleet's NED frame (origin = fleet home)."""
@@ -52,6 +63,7 @@ class Snapshot:
     armed: bool
     crashed: bool
     sensors_ok: bool
+    gps: GpsFix  # what the GPS receiver reports: noisy, sampled at its own rate, late
 
 
 @dataclass
@@ -194,13 +206,13 @@ class TelemetryBuilder:
         )  # fmt: skip
 
     def gps_raw_int(self, s: Snapshot) -> mavlink.MAVLink_message:
-        g = self._geo(s)
-        v = s.vel_ned
+        g = s.gps
+        v = g.vel_ned
         speed = math.hypot(v[0], v[1])
         cog = int(math.degrees(math.atan2(v[1], v[0])) % 360.0 * 100) if speed > 0.2 else 65535
         fix = M.GPS_FIX_TYPE_3D_FIX if s.gps_fix else M.GPS_FIX_TYPE_NO_FIX
         return self.codec.gps_raw_int_encode(
-            int(s.time_s * 1e6), fix, _int32(g.lat_deg * 1e7), _int32(g.lon_deg * 1e7),
+            int(g.time_s * 1e6), fix, _int32(g.lat_deg * 1e7), _int32(g.lon_deg * 1e7),
             _int32(g.alt_m * 1000), 70, 120, _saturate(speed * 100, 0, 65534), cog, 14 if s.gps_fix else 0,
         )  # fmt: skip
 

@@ -38,7 +38,7 @@ from fdm.fleet import Fleet, FleetTruth
 from fdm.sitl.flight import FlightLogic, VehicleView
 from fdm.sitl.geo import GeoPoint
 from fdm.sitl.link import VehicleLink
-from fdm.sitl.messages import Snapshot, TelemetryBuilder
+from fdm.sitl.messages import GpsFix, Snapshot, TelemetryBuilder
 from fdm.sitl.params import ParamStore
 from fdm.sitl.personality import PERSONALITIES, Personality
 from fdm.sitl.spawn import grid_spawns, load_spawns
@@ -297,6 +297,13 @@ class SitlFleet:
             armed=bool(truth.armed[i]),
             crashed=bool(truth.crashed[i]),
             sensors_ok=not bool(truth.crashed[i]),
+            gps=GpsFix(
+                time_s=float(readings.gps.time_s),
+                lat_deg=float(readings.gps.lat_deg),
+                lon_deg=float(readings.gps.lon_deg),
+                alt_m=float(readings.gps.alt_m),
+                vel_ned=np.asarray(readings.gps.vel_ned_m_s, dtype=float),
+            ),
         )
 
     def advance_periods(self, count: int) -> None:
