@@ -298,6 +298,7 @@ class MavlinkLink(TelemetryLink):
                     source_component=GCS_COMPONENT_ID,
                     autoreconnect=True,
                     dialect="ardupilotmega",
+                    retries=0,  # one TCP connect per call: this loop retries, pymavlink would print
                 )
                 break
             except (OSError, ValueError) as exc:

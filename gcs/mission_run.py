@@ -5,10 +5,13 @@ link opens. The run directory gets one .tlog per vehicle, flight.csv, summary.js
 trajectory.png and, with a local fleet, sitl.log.
 """
 
+import contextlib
 import dataclasses
 import datetime
+import signal
 import sys
-from collections.abc import Callable
+import threading
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
@@ -76,7 +79,10 @@ def fly_mission(
     sitl_indices = [i for i, v in enumerate(mission.vehicles) if force_sitl or v.connection == SITL]
     urls = {i: v.connection for i, v in enumerate(mission.vehicles)}
     system_ids = {i: v.system_id for i, v in enumerate(mission.vehicles)}
-    out_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"{out_dir}: cannot create the run directory ({exc.strerror})") from None
     fleet: LocalSitl | None = None
     try:
         if sitl_indices:
@@ -121,27 +127,45 @@ def fly_mission(
             result = orchestrator.run()
         finally:
             recorder.close()
-        summary = write_summary(
-            out_dir / "summary.json",
-            vehicles,
-            result,
-            {
-                "mission": source,
-                "policy": chosen.name,
-                "policy_algorithm": chosen.algorithm,
-                "safety_layer": orchestrator.safety is not None,
-                "control_hz": mission.control_hz,
-                "speedup": run_speedup,
-                "sitl_personality": sitl_config.personality.value if sitl_indices else None,
-            },
-        )
-        plot_trajectories(out_dir / "trajectory.png", recorder, mission.targets_ned(), names)
+        with _interrupts_ignored():  # the flight is over: let its record be written whole
+            summary = write_summary(
+                out_dir / "summary.json",
+                vehicles,
+                result,
+                {
+                    "mission": source,
+                    "policy": chosen.name,
+                    "policy_algorithm": chosen.algorithm,
+                    "safety_layer": orchestrator.safety is not None,
+                    "control_hz": mission.control_hz,
+                    "speedup": run_speedup,
+                    "sitl_personality": sitl_config.personality.value if sitl_indices else None,
+                },
+            )
+            plot_trajectories(out_dir / "trajectory.png", recorder, mission.targets_ned(), names)
         return result.exit_code, summary
     except LocalSitlError as exc:
         raise UserError(str(exc)) from None
     finally:
         if fleet is not None:
             fleet.stop()
+
+
+@contextlib.contextmanager
+def _interrupts_ignored() -> Iterator[None]:
+    """Ctrl-C and SIGTERM do nothing inside: the vehicles have already landed or hover, and a
+    half-written record (no summary, no plot) would lose the flight. Main thread only."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    for sig in previous:
+        signal.signal(sig, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 def _both(first: Callable[[FlightTick], None], second: Callable[[FlightTick], None]):

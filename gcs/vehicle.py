@@ -195,13 +195,15 @@ class Vehicle:
         return self.link.prearm_ok() is not False
 
     def _arm(self, deadline: float) -> None:
-        """Arm; a refusal (pre-arm checks still settling) is retried until ``deadline``."""
+        """Arm; a refusal (pre-arm checks still settling: ArduPilot answers FAILED, PX4
+        TEMPORARILY_REJECTED) is retried until ``deadline``."""
         while True:
             try:
                 self.link.arm()
                 return
             except CommandError as exc:
-                if "refused" not in exc.reason or self.clock.now() > deadline:
+                retryable = "refused" in exc.reason or "temporarily rejected" in exc.reason
+                if not retryable or self.clock.now() > deadline:
                     raise
             self.clock.sleep(0.5)
 

@@ -108,6 +108,22 @@ def test_the_cli_refuses_a_bad_mission_with_exit_2_before_flying(tmp_path: Path)
     assert not (tmp_path / "run").exists()
 
 
+def test_a_run_directory_that_cannot_be_made_is_one_line_and_exit_2(tmp_path: Path) -> None:
+    path = write(tmp_path, BASE + "policy: fleet-n2-scripted\n")
+    occupied = tmp_path / "a-file"
+    occupied.write_text("not a directory", encoding="utf-8")
+    result = subprocess.run(
+        [sys.executable, "-m", "uavnav", "gcs", "--mission", str(path), "--out", str(occupied)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert result.returncode == 2
+    assert result.stderr.strip().count("\n") == 0
+    assert "cannot create the run directory" in result.stderr
+    assert occupied.read_text(encoding="utf-8") == "not a directory"
+
+
 def test_help_documents_the_exit_codes() -> None:
     assert EPILOG == EXIT_CODE_HELP
 

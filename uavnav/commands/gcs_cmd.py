@@ -77,6 +77,10 @@ def run(args: argparse.Namespace) -> int:
     reached = sum(1 for v in summary["vehicles"] if v["reached"])
     print(
         f"{summary['exit_reason']}: {reached}/{len(summary['vehicles'])} vehicles reached their targets, "
-        f"min separation {summary['min_separation_m']} m; run directory {out_dir}"
+        f"min separation {_metres(summary['min_separation_m'])}; run directory {out_dir}"
     )
     return int(code)
+
+
+def _metres(value: float | None) -> str:
+    return "n/a" if value is None else f"{value} m"
