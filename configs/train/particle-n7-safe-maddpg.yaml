@@ -20,7 +20,7 @@ learner:
   updates_per_round: 1
   warmup_transitions: 4096
 exploration:
-  episodes: 9600
+  episodes: 14400
   exploration_episodes: 8000
   init_noise_scale: 0.4
   final_noise_scale: 0.0
