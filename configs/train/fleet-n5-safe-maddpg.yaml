@@ -1,0 +1,49 @@
+# Safe-MADDPG in the 3D JSBSim fleet world, N = 5 (issue 6), with the settings of fleet-n3-safe-maddpg. Started from the Webots column of
+# thesis Table 5.4 (2000 exploration episodes, initial noise 0.3 -> 0.0) and tuned: 5 Hz policy
+# rate, 60-step (12 s) episodes after the ascent, a 0.5 m reach radius (5 % of the arena, as in
+# 2D), the shaped reward with a hover bonus, Adam at 1e-3 and batch 512 (the particle preset's,
+# not Table 5.3's 0.01 / 1024), one update per 4 environment steps, 800 episodes (what the
+# deadline left on this shared machine). No demonstrations: warm starts from the scripted controller
+# (exploration.demonstration_episodes / imitation_updates) did worse here; docs/results-fleet.md.
+# See docs/results-fleet.md.
+algorithm: safe-maddpg
+world: fleet
+env:
+  num_agents: 5
+  control_hz: 5.0
+  episode_length: 60
+  reach_radius_m: 0.5
+  safety_margin_m: 0.4
+  reward: shaped
+  progress_weight: 5.0
+  heading_weight: 0.2
+  distance_weight: 0.3
+  reach_bonus: 3.0
+  collision_penalty: 10.0
+seed: 1
+learner:
+  actor_lr: 0.001
+  critic_lr: 0.001
+  tau: 0.01
+  gamma: 0.95
+  hidden: [64, 64]
+  activation: relu
+  batch_size: 512
+  buffer_size: 300000
+  steps_per_update: 4
+  warmup_transitions: 2048
+exploration:
+  episodes: 800
+  exploration_episodes: 650
+  init_noise_scale: 0.3
+  final_noise_scale: 0.0
+safety:
+  random_walk_episodes: 200
+  updates: 2000
+  batch_size: 512
+  horizon_steps: 2
+  inputs: all_observations
+  learn_drift: true
+  margin: 0.05
+log_interval_episodes: 50
+checkpoint_interval_episodes: 200
