@@ -117,7 +117,12 @@ def run(args: argparse.Namespace) -> int:
             config, _env_factory(config, args.mavlink), run_dir, _config_name(path), _demonstrator(config)
         )
     print(f"run directory: {trainer.run_dir}")
-    summary = trainer.run(show_progress=not args.no_progress)
+    try:
+        summary = trainer.run(show_progress=not args.no_progress)
+    finally:
+        backend = getattr(trainer.env, "backend", None)  # the fleet world's vehicles or MAVLink links
+        if backend is not None:
+            backend.close()
     last = summary.last_row
     print(
         f"trained {summary.episodes} episodes in {summary.wall_time_s:.0f} s: "
