@@ -2,8 +2,8 @@
 # thesis Table 5.4 (2000 exploration episodes, initial noise 0.3 -> 0.0) and tuned: 5 Hz policy
 # rate, 60-step (12 s) episodes after the ascent, a 0.5 m reach radius (5 % of the arena, as in
 # 2D), the shaped reward with a hover bonus, Adam at 1e-3 and batch 512 (the particle preset's,
-# not Table 5.3's 0.01 / 1024), one update per 4 environment steps, 1500 episodes (the 60-minute
-# budget on this shared machine). No demonstrations: warm starts from the scripted controller
+# not Table 5.3's 0.01 / 1024), one update per 4 environment steps, 1500 episodes (what the deadline
+# of this work allowed). No demonstrations: warm starts from the scripted controller
 # (exploration.demonstration_episodes / imitation_updates) did worse here; docs/results-fleet.md.
 # Same settings as fleet-n3-safe-maddpg, without the safety layer. See docs/results-fleet.md.
 algorithm: maddpg
