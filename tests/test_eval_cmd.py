@@ -105,3 +105,11 @@ def test_checkpoint_for_another_number_of_agents(checkpoint: Path, tmp_path: Pat
         uavnav("eval", "--checkpoint", str(checkpoint), "--config", str(other), "--episodes", "1")
     )
     assert "3 agents" in line and "5" in line
+
+
+def test_negative_seed_is_one_line_and_exit_2(checkpoint: Path) -> None:
+    result = uavnav("eval", "--checkpoint", str(checkpoint), "--episodes", "2", "--seed", "-5")
+    assert result.returncode == 2
+    assert result.stderr.strip().splitlines() == [
+        "uavnav eval: error: --seed: got -5, expected an integer >= 0"
+    ]

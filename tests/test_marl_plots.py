@@ -72,3 +72,19 @@ def test_a_path_that_is_neither_is_a_one_line_error(tmp_path: Path) -> None:
         timeout=120,
     )
     assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1
+
+
+def test_a_truncated_metrics_file_is_one_line_and_exit_2(tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "config.yaml").write_text("algorithm: maddpg\n", encoding="utf-8")
+    (run / "metrics.csv").write_text("episode,reward\n1,0.5\n2,", encoding="utf-8")
+    result = subprocess.run(
+        [sys.executable, "-m", "uavnav", "plot", str(run), "--out", str(tmp_path / "out")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert result.returncode == 2
+    assert "line 3 is not a complete row of numbers" in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1

@@ -49,6 +49,8 @@ def run(args: argparse.Namespace) -> int:
     torch.set_num_threads(1)
     if args.episodes < 1:
         raise UserError(f"--episodes: got {args.episodes}, expected an integer >= 1")
+    if args.seed < 0:
+        raise UserError(f"--seed: got {args.seed}, expected an integer >= 0")
     if args.worlds < 1:
         raise UserError(f"--worlds: got {args.worlds}, expected an integer >= 1")
     if args.model is not None and (args.model.endswith(".pt") or "/" in args.model):

@@ -66,7 +66,14 @@ def read_metrics(run_dir: Path) -> list[dict[str, float]]:
     if not path.is_file():
         raise UserError(f"{run_dir}: not a training run directory (no {METRICS_FILE})")
     with path.open(newline="", encoding="utf-8") as handle:
-        return [{key: float(value) for key, value in row.items()} for row in csv.DictReader(handle)]
+        reader = csv.DictReader(handle)
+        rows = []
+        for row in reader:
+            try:
+                rows.append({key: float(value) for key, value in row.items()})
+            except (TypeError, ValueError):
+                raise UserError(f"{path}: line {reader.line_num} is not a complete row of numbers") from None
+        return rows
 
 
 def save_resume_state(run_dir: Path, state: dict[str, Any]) -> None:
