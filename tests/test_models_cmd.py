@@ -23,8 +23,10 @@ def test_listing_names_every_shipped_model() -> None:
     )
     assert result.returncode == 0, result.stderr
     rows = json.loads(result.stdout)
-    assert [r["name"] for r in rows] == SHIPPED
-    for row in rows:
+    trained = [r for r in rows if r["algorithm"] != "scripted"]
+    assert [r["name"] for r in trained] == SHIPPED
+    assert {r["name"] for r in rows if r["algorithm"] == "scripted"} >= {"fleet-n3-scripted"}
+    for row in trained:
         assert set(row) == {"name", "world", "num_agents", "algorithm", "config"}
         assert row["config"].startswith("configs/train/") and row["config"].endswith(".yaml")
         assert (Path(__file__).resolve().parents[1] / row["config"]).is_file()
@@ -36,7 +38,21 @@ def test_table_has_a_header() -> None:
         [sys.executable, "-m", "uavnav", "models"], capture_output=True, text=True, timeout=120
     )
     assert result.returncode == 0
-    assert result.stdout.startswith("NAME") or result.stdout.strip() == "no shipped models"
+    assert result.stdout.startswith("NAME")
+    assert "fleet-n3-scripted" in result.stdout
+
+
+def test_listed_scripted_baselines_load_and_fly_an_episode() -> None:
+    from uavnav.commands.fleet_backends import make_inprocess_fleet
+    from uavnav.envs.fleet import FleetEnv, FleetEnvConfig
+    from uavnav.policy import list_scripted_baselines
+
+    info = list_scripted_baselines()[0]
+    model = load_model(info.name)
+    assert model.spec.num_agents == info.num_agents and model.algorithm == "scripted"
+    config = FleetEnvConfig(num_agents=info.num_agents, episode_length=10)
+    report = evaluate(model, FleetEnv(config, make_inprocess_fleet(config)), episodes=1, seed=0)
+    assert report.episodes == 1
 
 
 @pytest.mark.parametrize("name", SHIPPED)

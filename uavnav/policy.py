@@ -27,6 +27,7 @@ __all__ = [
     "SafetyCorrection",
     "SafetyLayer",
     "list_models",
+    "list_scripted_baselines",
     "load_model",
     "shipped_model_path",
 ]
@@ -87,7 +88,7 @@ class ModelInfo(NamedTuple):
     num_agents: int
     algorithm: str
     config: str  # the shipped training config that made it
-    path: Path
+    path: Path | None  # None for a scripted baseline: nothing was trained
 
 
 def shipped_model_path(name: str) -> Path:
@@ -171,3 +172,22 @@ def list_models() -> list[ModelInfo]:
             )
         )
     return infos
+
+
+SCRIPTED_BASELINE_SIZES = (3, 5)
+
+
+def list_scripted_baselines() -> list[ModelInfo]:
+    """The fleet world's scripted heading controllers that missions and ``uavnav eval`` can name
+    (``fleet-n{N}-scripted`` works for any N; these are the sizes of the shipped missions)."""
+    return [
+        ModelInfo(
+            name=f"fleet-n{n}-scripted",
+            world="fleet",
+            num_agents=n,
+            algorithm="scripted",
+            config="- (not trained: uavnav/scripted.py)",
+            path=None,
+        )
+        for n in SCRIPTED_BASELINE_SIZES
+    ]

@@ -7,7 +7,8 @@ NAME = "models"
 SUMMARY = "list the shipped trained models"
 DESCRIPTION = """\
 List the trained models shipped with uavnav: name, world, number of agents, algorithm and the
-training config that made each (reproduce one with 'uavnav train --config CONFIG').
+training config that made each (reproduce one with 'uavnav train --config CONFIG'), then the
+scripted heading baselines of the fleet world (fleet-nN-scripted, for any N; not trained).
 Use a name with 'uavnav eval --model NAME' or in a mission file.
 """
 
@@ -17,9 +18,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from uavnav.policy import list_models
+    from uavnav.policy import list_models, list_scripted_baselines
 
-    models = list_models()
+    models = list_models() + list_scripted_baselines()
     if args.json:
         rows = [
             {
@@ -32,9 +33,6 @@ def run(args: argparse.Namespace) -> int:
             for m in models
         ]
         print(json.dumps(rows))
-        return 0
-    if not models:
-        print("no shipped models")
         return 0
     width = max(len(m.name) for m in models)
     print(f"{'NAME':<{width}}  {'WORLD':<8}  {'N':>2}  {'ALGORITHM':<11}  CONFIG")
