@@ -108,3 +108,46 @@ def test_resume_after_a_stop_matches_an_uninterrupted_run(tmp_path: Path, algori
         }
     for a, b in zip(whole.maddpg.actor.parameters(), resumed.maddpg.actor.parameters(), strict=True):
         torch.testing.assert_close(a, b)
+
+
+def test_sigterm_stops_training_with_one_line_saying_how_to_resume(tmp_path: Path) -> None:
+    import os
+    import signal
+    import time
+
+    config = tmp_path / "long.yaml"
+    config.write_text(
+        TINY.format(algorithm="maddpg").replace("episodes: 24, exploration_episodes: 16", "episodes: 100000"),
+        encoding="utf-8",
+    )
+    command = ["train", "--config", str(config), "--out", str(tmp_path / "runs"), "--no-progress"]
+    process = subprocess.Popen(
+        [sys.executable, "-m", "uavnav", *command],
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    assert process.stdout is not None
+    assert process.stdout.readline().startswith("run directory: ")
+    (run_dir,) = (tmp_path / "runs").iterdir()
+    deadline = time.monotonic() + 120
+    while not (run_dir / "resume.pt").exists() and time.monotonic() < deadline:
+        time.sleep(0.2)  # the first checkpoint
+    process.send_signal(signal.SIGTERM)
+    _, stderr = process.communicate(timeout=60)
+    assert process.returncode == 130
+    assert stderr.strip().splitlines() == [
+        f"uavnav train: error: interrupted; the last checkpoint is kept, episodes since it are redone; "
+        f"continue with: uavnav train --resume {run_dir}"
+    ]
+    assert (run_dir / "resume.pt").exists() and (run_dir / "model.pt").exists()
+
+
+def test_an_out_that_cannot_be_a_directory_is_one_line(tmp_path: Path) -> None:
+    occupied = tmp_path / "a-file"
+    occupied.write_text("keep me", encoding="utf-8")
+    result = uavnav("train", "--config", str(write_config(tmp_path, "maddpg")), "--out", str(occupied))
+    assert result.returncode == 2
+    assert len(result.stderr.strip().splitlines()) == 1 and "cannot create the directory" in result.stderr
+    assert occupied.read_text(encoding="utf-8") == "keep me"

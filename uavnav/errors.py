@@ -17,3 +17,9 @@ class ConfigError(UserError):
 
 class NotBuiltError(UserError):
     """A subcommand that is planned but not built yet."""
+
+
+class StoppedByUser(UserError):
+    """Ctrl-C or SIGTERM: the message says what was kept and how to go on."""
+
+    exit_code = 130

@@ -95,7 +95,7 @@ def _config_name(path: Path) -> str:
 def run(args: argparse.Namespace) -> int:
     import torch
 
-    from uavnav.errors import UserError
+    from uavnav.errors import StoppedByUser, UserError
     from uavnav.marl.run_dir import CONFIG_FILE
     from uavnav.marl.trainer import Trainer
     from uavnav.training_config import load_train_config
@@ -111,14 +111,28 @@ def run(args: argparse.Namespace) -> int:
         )
     else:
         config, path = load_train_config(args.config)
+        try:
+            args.out.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise UserError(f"--out {args.out}: cannot create the directory ({exc.strerror})") from None
         stamp = datetime.datetime.now(datetime.UTC).strftime("%Y%m%d-%H%M%S")
         run_dir = args.out / f"{path.stem}-{stamp}"
         trainer = Trainer.start(
             config, _env_factory(config, args.mavlink), run_dir, _config_name(path), _demonstrator(config)
         )
     print(f"run directory: {trainer.run_dir}")
+    resume_hint = f"continue with: uavnav train --resume {trainer.run_dir}" + (
+        f" --mavlink {args.mavlink}" if args.mavlink else ""
+    )
+    _interrupt_on_sigterm()
     try:
         summary = trainer.run(show_progress=not args.no_progress)
+    except KeyboardInterrupt:
+        raise StoppedByUser(
+            f"interrupted; the last checkpoint is kept, episodes since it are redone; {resume_hint}"
+        ) from None
+    except _lost_fleet_errors() as exc:
+        raise UserError(f"lost the SITL fleet ({exc}); {resume_hint}") from None
     finally:
         backend = getattr(trainer.env, "backend", None)  # the fleet world's vehicles or MAVLink links
         if backend is not None:
@@ -132,6 +146,24 @@ def run(args: argparse.Namespace) -> int:
         f"model {summary.run_dir / 'model.pt'}"
     )
     return 0
+
+
+def _interrupt_on_sigterm() -> None:
+    """SIGTERM stops training the way Ctrl-C does: a one-line message and how to resume."""
+    import signal
+
+    def interrupt(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, interrupt)
+
+
+def _lost_fleet_errors() -> tuple[type[Exception], ...]:
+    """What a vanished or stuck MAVLink fleet raises while training over ``--mavlink``."""
+    from gcs.link import LinkError
+    from gcs.mavlink_backend import LockstepError
+
+    return (LockstepError, LinkError)
 
 
 def _env_factory(config: Any, mavlink_urls: str | None) -> Any:
