@@ -88,3 +88,17 @@ def test_a_truncated_metrics_file_is_one_line_and_exit_2(tmp_path: Path) -> None
     assert result.returncode == 2
     assert "line 3 is not a complete row of numbers" in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1
+
+
+def test_an_out_that_cannot_be_a_directory_is_one_line(tmp_path: Path) -> None:
+    occupied = tmp_path / "a-file"
+    occupied.write_text("keep me", encoding="utf-8")
+    result = subprocess.run(
+        [sys.executable, "-m", "uavnav", "plot", str(tmp_path), "--out", str(occupied)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1
+    assert "cannot create the directory" in result.stderr
+    assert occupied.read_text(encoding="utf-8") == "keep me"

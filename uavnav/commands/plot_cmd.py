@@ -53,13 +53,13 @@ def run(args: argparse.Namespace) -> int:
     for path in args.paths:
         if not path.exists():
             raise UserError(f"{path}: no such run directory or flight log")
+    try:
+        args.out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"--out {args.out}: cannot create the directory ({exc.strerror})") from None
     if flight_logs:
-        try:
-            from uavnav.flight_plots import plot_flight_log
-        except ImportError:
-            raise UserError(
-                "flight-log plots are not available in this uavnav (no uavnav.flight_plots)"
-            ) from None
+        from uavnav.flight_plots import plot_flight_log
+
         for path in flight_logs:
             written.extend(plot_flight_log(path, args.out))
     if run_dirs:
