@@ -80,6 +80,12 @@ def setting(
 def load_config(path: str | Path, schema: type[T]) -> T:
     """Read the YAML file at ``path`` into an instance of the dataclass ``schema``."""
     path = Path(path)
+    return from_mapping(schema, read_yaml(path), source=str(path))
+
+
+def read_yaml(path: Path) -> object:
+    """The parsed YAML document at ``path`` (an empty file is an empty mapping), or a one-line
+    :class:`ConfigError` for a missing, unreadable or malformed file."""
     if not path.is_file():
         raise ConfigError(f"{path}: no such config file")
     try:
@@ -90,9 +96,7 @@ def load_config(path: str | Path, schema: type[T]) -> T:
         raise ConfigError(f"{path}: not valid YAML{line}") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise ConfigError(f"{path}: cannot be read ({exc})") from None
-    if data is None:
-        data = {}
-    return from_mapping(schema, data, source=str(path))
+    return {} if data is None else data
 
 
 def from_mapping(schema: type[T], data: object, source: str = "<config>") -> T:

@@ -24,9 +24,7 @@ import importlib.resources
 from pathlib import Path
 from typing import Any
 
-import yaml
-
-from uavnav.config import InvalidValue, from_mapping, setting, to_mapping
+from uavnav.config import InvalidValue, from_mapping, read_yaml, setting, to_mapping
 from uavnav.errors import ConfigError
 from uavnav.marl.networks import Activation
 from uavnav.marl.safety import SafetyInputs
@@ -186,14 +184,4 @@ def resolve_config_path(name_or_path: str) -> Path:
 def load_train_config(name_or_path: str) -> tuple[TrainConfig, Path]:
     """Load a training config from a file or a shipped name; returns it and the file it came from."""
     path = resolve_config_path(name_or_path)
-    if not path.is_file():
-        raise ConfigError(f"{path}: no such config file")
-    try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except yaml.YAMLError as exc:
-        where = getattr(exc, "problem_mark", None)
-        line = f" at line {where.line + 1}" if where is not None else ""
-        raise ConfigError(f"{path}: not valid YAML{line}") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{path}: cannot be read ({exc})") from None
-    return train_config_from_mapping({} if data is None else data, source=str(path)), path
+    return train_config_from_mapping(read_yaml(path), source=str(path)), path
