@@ -2,7 +2,7 @@
 # Targets given as lat/lon/alt; the end action leaves them in AUTO.LOITER.
 origin: {lat: 47.397742, lon: 8.545594, alt: 488.0}
 cruise_alt_m: 1.0
-policy: auto
+policy: fleet-n2-scripted  # no trained model for 2 agents ("auto" would refuse the mission)
 end_action: hover
 signing_key: keys/fleet.key
 vehicles:
