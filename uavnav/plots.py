@@ -17,6 +17,9 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
 from uavnav.evaluation import EpisodeTrace, EvalReport
 
@@ -45,15 +48,7 @@ def _curve_figure(runs: list[RunCurves], column: str, ylabel: str, title: str, p
         x = np.array([r["episodes"] for r in run.rows])
         y = np.array([r[column] for r in run.rows])
         ax.plot(x, _smooth(y, max(1, len(y) // 30)), label=run.label)
-    ax.set_xlabel("training episodes")
-    ax.set_ylabel(ylabel)
-    ax.set_title(title)
-    ax.grid(alpha=0.3)
-    ax.legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _save_line_figure(fig, ax, "training episodes", ylabel, title, path)
 
 
 def _per_agent_count_figure(
@@ -63,7 +58,12 @@ def _per_agent_count_figure(
     for algorithm, by_n in sorted(points.items()):
         ns = sorted(by_n)
         ax.plot(ns, [np.mean(by_n[n]) for n in ns], marker="o", label=algorithm)
-    ax.set_xlabel("number of UAVs N")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    return _save_line_figure(fig, ax, "number of UAVs N", ylabel, title, path)
+
+
+def _save_line_figure(fig: Figure, ax: Axes, xlabel: str, ylabel: str, title: str, path: Path) -> Path:
+    ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.set_title(title)
     ax.grid(alpha=0.3)
