@@ -104,7 +104,7 @@ def test_checkpoint_for_another_number_of_agents(checkpoint: Path, tmp_path: Pat
     line = one_line_error(
         uavnav("eval", "--checkpoint", str(checkpoint), "--config", str(other), "--episodes", "1")
     )
-    assert "3 agents" in line and "5" in line
+    assert "trained for 3 agents, the world has 5" in line
 
 
 def test_negative_seed_is_one_line_and_exit_2(checkpoint: Path) -> None:

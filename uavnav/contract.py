@@ -107,8 +107,11 @@ def fleet_spec(num_agents: int, params: FleetContractParams) -> ObsActionSpec:
     )
 
 
-def check_spec(found: ObsActionSpec, expected: ObsActionSpec, source: str) -> None:
-    """Raise a :class:`UserError` naming the first difference between two specs."""
+def check_spec(
+    found: ObsActionSpec, expected: ObsActionSpec, source: str, expected_by: str = "the mission"
+) -> None:
+    """Raise a :class:`UserError` naming the first difference between two specs; ``expected_by``
+    names what asks for ``expected`` ("the mission", "the world")."""
     if found.version != expected.version:
         raise UserError(
             f"{source}: observation spec version {found.version}, this uavnav expects {expected.version}"
@@ -117,7 +120,7 @@ def check_spec(found: ObsActionSpec, expected: ObsActionSpec, source: str) -> No
         raise UserError(f"{source}: trained for the {found.world} world, not the {expected.world} world")
     if found.num_agents != expected.num_agents:
         raise UserError(
-            f"{source}: trained for {found.num_agents} agents, the mission has {expected.num_agents}"
+            f"{source}: trained for {found.num_agents} agents, {expected_by} has {expected.num_agents}"
         )
     if (found.obs_dim, found.action_dim, found.layout) != (
         expected.obs_dim,

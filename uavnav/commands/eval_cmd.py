@@ -70,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
         )
     worlds = min(args.worlds, args.episodes) if world is WorldKind.PARTICLE else 1
     env = make_world(world, env_config, worlds)
-    check_spec(model.spec, env.spec, source)
+    check_spec(model.spec, env.spec, source, expected_by="the world")
     report = evaluate(model, env, args.episodes, args.seed)
     if args.json:
         print(json.dumps(report.to_json()))
