@@ -244,7 +244,7 @@ class FleetEnv:
         angle = np.abs(heading_error_rad(pos, state.euler_rad[:, 2], self._targets))
         reached = distance <= cfg.reach_radius_m
         distances = metrics.pair_distances(pos)
-        touching = metrics.contacts(pos, cfg.collision_distance_m)
+        touching = metrics.contacts_from_distances(distances, cfg.collision_distance_m)
         collisions = metrics.new_contact_events(self._touching, touching)
         partners = touching.sum(axis=0) + touching.sum(axis=1)
         if cfg.reward == "table52":
