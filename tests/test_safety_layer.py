@@ -7,8 +7,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from uavnav.envs.particle import ParticleEnv, ParticleWorldConfig
+from uavnav.errors import ConfigError
 from uavnav.marl.projection import FEASIBILITY_TOLERANCE, least_norm_correction
 from uavnav.marl.safety import SafetyInputs, SafetyLayer, collect_random_walks, fit_safety_layer
+from uavnav.training_config import train_config_from_mapping
 
 GRID = np.stack(np.meshgrid(np.linspace(-1, 1, 201), np.linspace(-1, 1, 201)), axis=-1).reshape(-1, 2)
 
@@ -174,3 +176,59 @@ def test_partner_actions_make_both_agents_of_a_pair_brake() -> None:
     assert out.intervened.all() and not out.infeasible.any()
     # each agent alone removes the 0.04 excess with the partner's action held: a_x = 1 - 0.04 / 0.05
     np.testing.assert_allclose(out.actions[0, :, 0], [0.2, -0.2], atol=1e-5)
+
+
+def _head_on_pair(responsibility: float) -> SafetyLayer:
+    """Two agents with a perfect pair model: g_01 = (0.05, 0), g_10 = (-0.05, 0), no drift."""
+    layer = SafetyLayer(
+        2,
+        4,
+        2,
+        (8,),
+        SafetyInputs.OWN_OBSERVATION,
+        True,
+        True,
+        0.0,
+        1e6,
+        seed=0,
+        responsibility=responsibility,
+    )
+    with torch.no_grad():
+        for w in layer.model.weights:
+            w.zero_()
+        for b in layer.model.biases:
+            b.zero_()
+        layer.model.biases[-1][0] = torch.tensor([0.05, 0.0, 0.0])
+        layer.model.biases[-1][1] = torch.tensor([-0.05, 0.0, 0.0])
+    return layer
+
+
+def test_half_responsibility_splits_the_pair_correction_and_meets_it_together() -> None:
+    obs = np.zeros((1, 2, 4), dtype=np.float32)
+    constraints = np.array([[[-0.06], [-0.06]]])  # 0.06 of slack left
+    actions = np.array([[[1.0, 0.0], [-1.0, 0.0]]], dtype=np.float32)  # together they close 0.1
+    out = _head_on_pair(0.5).correct(obs, constraints, actions)
+    assert out.intervened.all() and not out.infeasible.any()
+    # each removes half of the 0.04 excess: a_x = 1 - 0.02 / 0.05 (full responsibility gives 0.2)
+    np.testing.assert_allclose(out.actions[0, :, 0], [0.6, -0.6], atol=1e-5)
+    predicted = -0.06 + 0.05 * out.actions[0, 0, 0] - 0.05 * out.actions[0, 1, 0]
+    assert predicted == pytest.approx(0.0, abs=1e-5)  # the pair's constraint holds, with no overshoot
+
+
+def test_responsibility_leaves_safe_pairs_alone_and_survives_the_checkpoint_dict() -> None:
+    layer = _head_on_pair(0.5)
+    obs = np.zeros((1, 2, 4), dtype=np.float32)
+    safe = layer.correct(obs, np.array([[[-0.5], [-0.5]]]), np.array([[[1.0, 0.0], [-1.0, 0.0]]], np.float32))
+    assert not safe.intervened.any()
+    data = layer.to_dict()
+    assert SafetyLayer.from_dict(data).responsibility == 0.5
+    del data["responsibility"]  # a checkpoint made before the option corrects as before
+    assert SafetyLayer.from_dict(data).responsibility == 1.0
+
+
+def test_responsibility_below_one_needs_the_partner_term() -> None:
+    base = {"algorithm": "safe-maddpg", "env": {"num_agents": 3}}
+    ok = train_config_from_mapping({**base, "safety": {"partner_actions": True, "responsibility": 0.5}}, "t")
+    assert ok.safety.responsibility == 0.5
+    with pytest.raises(ConfigError, match="responsibility"):
+        train_config_from_mapping({**base, "safety": {"responsibility": 0.5}}, "t")

@@ -109,6 +109,13 @@ class SafetyConfig:
     partner_actions: bool = False
     margin: float = setting(0.0, ge=0)
     slack_penalty: float = setting(1e6, gt=0)
+    responsibility: float = setting(1.0, gt=0, le=1)  # share of a pair's excess each agent removes
+
+    def __post_init__(self) -> None:
+        if self.responsibility < 1.0 and not self.partner_actions:
+            raise InvalidValue(
+                "responsibility", self.responsibility, "1 unless partner_actions is true (a pair's share)"
+            )
 
 
 @dataclasses.dataclass(frozen=True)

@@ -16,6 +16,10 @@ separation's change does not come from the agent's own action:
 - ``partner_actions``: the model of pair (i, j) also has the partner's term, c_ij_next ~ c_ij + h_ij +
   g_ij^T a_i + g_ji^T a_j (one separation, seen from both sides); agent i's correction holds the
   partners' proposed actions fixed, so each agent of a closing pair corrects for both.
+- ``responsibility`` (with ``partner_actions``; 1 = the above): each agent of a pair removes only
+  this share of the pair's predicted violation, the reciprocal split of ORCA (van den Berg et al.
+  2011, "Reciprocal n-body collision avoidance"). With 1/2 two agents that both correct meet the
+  pair's constraint together instead of each overshooting it; see docs/results-particle.md.
 
 Phase 1 may also pair c_t with c_{t+k} under an action held for k steps (``horizon``).
 
@@ -70,6 +74,7 @@ class SafetyLayer:
         margin: float,
         slack_penalty: float,
         seed: int,
+        responsibility: float = 1.0,
     ) -> None:
         self.num_agents = num_agents
         self.obs_dim = obs_dim
@@ -86,6 +91,7 @@ class SafetyLayer:
         ).reshape(num_agents, num_agents - 1)
         self.margin = margin
         self.slack_penalty = slack_penalty
+        self.responsibility = responsibility
         self.num_constraints = num_agents - 1
         outputs = self.num_constraints * (action_dim + 1)
         generator = torch.Generator().manual_seed(seed)
@@ -125,6 +131,10 @@ class SafetyLayer:
         if self.partner_actions:  # each agent corrects its own action, the partners' held as proposed
             offset = offset + self.partner_effect(g, torch.as_tensor(actions, dtype=torch.float32))
         bounds = -(constraints + offset.numpy() + self.margin)
+        if self.responsibility < 1.0:  # leave the rest of each pair's predicted excess to the partner
+            own = torch.einsum("...nkd,...nd->...nk", g, torch.as_tensor(actions, dtype=torch.float32))
+            excess = np.maximum(0.0, own.numpy() - bounds)
+            bounds = bounds + (1.0 - self.responsibility) * excess
         k, d = self.num_constraints, self.action_dim
         result = least_norm_correction(
             actions.reshape(-1, d), g.numpy().reshape(-1, k, d), bounds.reshape(-1, k), self.slack_penalty
@@ -147,6 +157,7 @@ class SafetyLayer:
             "partner_actions": self.partner_actions,
             "margin": self.margin,
             "slack_penalty": self.slack_penalty,
+            "responsibility": self.responsibility,
             "model": self.model.state_dict(),
         }
 
@@ -163,6 +174,7 @@ class SafetyLayer:
             data["margin"],
             data["slack_penalty"],
             seed=0,
+            responsibility=data.get("responsibility", 1.0),  # checkpoints made before the option: 1
         )
         layer.model.load_state_dict(data["model"])
         return layer

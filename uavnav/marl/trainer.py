@@ -292,6 +292,7 @@ class Trainer:
             s.margin,
             s.slack_penalty,
             seed=self.config.seed + 1,
+            responsibility=s.responsibility,
         )
         data = collect_random_walks(
             self.env,
