@@ -122,6 +122,8 @@ def fly_mission(
             clock,
             on_tick=recorder if on_tick is None else _both(recorder, on_tick),
             on_display=LiveTable(sys.stderr) if show_table else None,
+            ticks_per_action=chosen.ticks_per_action,
+            safety_distance_m=chosen.trained_safety_distance_m,
         )
         try:
             result = orchestrator.run()

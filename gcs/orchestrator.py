@@ -93,7 +93,11 @@ class Orchestrator:
         clock: MissionClock,
         on_tick: Callable[[FlightTick], None] | None = None,
         on_display: Callable[["Orchestrator"], None] | None = None,
+        ticks_per_action: int = 1,
+        safety_distance_m: float = 0.0,
     ) -> None:
+        """The policy acts every ``ticks_per_action`` ticks (its trained rate), holding its actions
+        in between; the safety layer keeps ``max(safety_distance_m, mission.min_separation_m)``."""
         self.mission = mission
         self.vehicles = list(vehicles)
         self.policy = policy
@@ -103,6 +107,10 @@ class Orchestrator:
         self.on_tick = on_tick
         self.on_display = on_display
         self.period_s = 1.0 / mission.control_hz
+        self.ticks_per_action = ticks_per_action
+        self.safety_distance_m = max(safety_distance_m, mission.min_separation_m)
+        self._held_actions: np.ndarray | None = None
+        self._ticks_since_action = 0
         self.targets = mission.targets_ned()
         n = len(self.vehicles)
         self.min_separation = np.full(n, np.inf)
@@ -204,17 +212,7 @@ class Orchestrator:
         self._advance_phases(now, pos)
         flying = [i for i, v in enumerate(self.vehicles) if v.phase is Phase.FLYING]
         if flying:
-            obs = fleet_observations(pos, vel, rates, euler[:, 2], self.targets, self.params)
-            actions = np.array(self.policy.act(obs), dtype=np.float64)
-            if self.safety is not None:
-                constraints = separation_constraints(pos, self.mission.min_separation_m)
-                correction = self.safety.correct(obs, constraints, actions)
-                actions = np.array(correction.actions, dtype=np.float64)
-                intervened = np.asarray(correction.intervened, dtype=bool)
-            bad = ~np.isfinite(actions).all(axis=-1)
-            if bad.any():  # a broken model must not command NaN attitudes: level, no yaw, for that tick
-                actions[bad] = 0.0
-                self.non_finite_actions += int(bad[flying].sum())
+            actions, intervened = self._actions(pos, vel, rates, euler, flying)
             policy_sp = fleet_actions_to_setpoints(actions, -pos[:, 2], self.params)
             for i in flying:
                 setpoints[i] = (
@@ -275,6 +273,29 @@ class Orchestrator:
         return thrust
 
     # -- phase logic ----------------------------------------------------------------------------------
+
+    def _actions(
+        self, pos: np.ndarray, vel: np.ndarray, rates: np.ndarray, euler: np.ndarray, flying: list[int]
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Policy -> safety layer at the policy's rate; the last actions held on the ticks between."""
+        n = len(self.vehicles)
+        if self._held_actions is not None and self._ticks_since_action < self.ticks_per_action:
+            self._ticks_since_action += 1
+            return self._held_actions, np.zeros(n, dtype=bool)
+        obs = fleet_observations(pos, vel, rates, euler[:, 2], self.targets, self.params)
+        actions = np.array(self.policy.act(obs), dtype=np.float64)
+        intervened = np.zeros(n, dtype=bool)
+        if self.safety is not None:
+            constraints = separation_constraints(pos, self.safety_distance_m)
+            correction = self.safety.correct(obs, constraints, actions)
+            actions = np.array(correction.actions, dtype=np.float64)
+            intervened = np.asarray(correction.intervened, dtype=bool)
+        bad = ~np.isfinite(actions).all(axis=-1)
+        if bad.any():  # a broken model must not command NaN attitudes: level, no yaw, for that step
+            actions[bad] = 0.0
+            self.non_finite_actions += int(bad[flying].sum())
+        self._held_actions, self._ticks_since_action = actions, 1
+        return actions, intervened
 
     def _advance_phases(self, now: float, pos: np.ndarray) -> None:
         t = self.mission.timeouts

@@ -6,6 +6,12 @@ names the scripted fallback; the GCS never silently flies a baseline in place of
 Any other value goes to :func:`uavnav.policy.load_model` (a shipped name, a checkpoint path, or the
 scripted heading controller ``fleet-n{N}-scripted``). The model's observation/action spec must match
 the mission (world, agent count, layout, cruise altitude), via :func:`uavnav.contract.check_spec`.
+
+A trained model acts at the rate it was trained at (its config's ``env.control_hz``): the control
+loop runs at the mission's ``control_hz``, which must be a whole multiple of it, and between two
+policy steps the actions are held, as the training world held them. Its safety layer keeps the
+separation it was trained to keep (``collision_distance_m + safety_margin_m`` of its world), and
+never less than the mission's ``min_separation_m``.
 """
 
 import dataclasses
@@ -23,6 +29,8 @@ class ChosenPolicy:
     algorithm: str
     model: Any  # uavnav.policy.LoadedModel
     params: FleetContractParams
+    ticks_per_action: int = 1  # control ticks between two policy steps
+    trained_safety_distance_m: float = 0.0  # the safety layer's trained separation (0: none)
 
 
 def scripted_name(num_agents: int) -> str:
@@ -63,4 +71,26 @@ def choose_policy(mission: MissionConfig, source: str) -> ChosenPolicy:
     trained = {k: v for k, v in model.spec.params.items() if k in known}
     params = FleetContractParams(**{**trained, "cruise_alt_m": mission.cruise_alt_m})
     check_spec(model.spec, fleet_spec(n, params), f"{source}: policy {name}")
-    return ChosenPolicy(name=name, algorithm=model.algorithm, model=model, params=params)
+    trained_env = model.config.get("env", {}) if model.algorithm != "scripted" else {}
+    return ChosenPolicy(
+        name=name,
+        algorithm=model.algorithm,
+        model=model,
+        params=params,
+        ticks_per_action=_ticks_per_action(mission.control_hz, trained_env.get("control_hz"), name, source),
+        trained_safety_distance_m=float(
+            trained_env.get("collision_distance_m", 0.0) + trained_env.get("safety_margin_m", 0.0)
+        ),
+    )
+
+
+def _ticks_per_action(control_hz: float, trained_hz: float | None, name: str, source: str) -> int:
+    if trained_hz is None:
+        return 1
+    ratio = control_hz / float(trained_hz)
+    if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
+        raise UserError(
+            f"{source}: key 'control_hz': {control_hz:g} Hz is not a whole multiple of the "
+            f"{float(trained_hz):g} Hz policy {name} was trained at"
+        )
+    return round(ratio)

@@ -305,3 +305,27 @@ def test_a_vehicle_with_the_wrong_signing_key_fails_alone(tmp_path: Path) -> Non
     wrong, *others = summary["vehicles"]
     assert "no HEARTBEAT" in wrong["failure"] and not wrong["reached"]
     assert all(v["reached"] and v["failure"] is None for v in others)
+
+
+class CountingPolicy:
+    def __init__(self) -> None:
+        self.calls = 0
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        self.calls += 1
+        return np.full((obs.shape[0], 2), 0.1 * self.calls)
+
+
+def test_a_policy_trained_at_a_lower_rate_acts_every_kth_tick_and_its_actions_are_held() -> None:
+    from gcs.clock import MissionClock
+    from gcs.orchestrator import Orchestrator
+
+    mission = load_mission(THREE)
+    policy = CountingPolicy()
+    orchestrator = Orchestrator(
+        mission, [None] * 3, policy, None, FleetContractParams(), MissionClock(1.0), ticks_per_action=2
+    )
+    state = (np.zeros((3, 3)), np.zeros((3, 3)), np.zeros((3, 3)), np.zeros((3, 3)))
+    flown = [orchestrator._actions(*state, flying=[0, 1, 2])[0][0, 0] for _ in range(5)]
+    assert policy.calls == 3
+    np.testing.assert_allclose(flown, [0.1, 0.1, 0.2, 0.2, 0.3])

@@ -168,3 +168,31 @@ def test_the_scripted_policy_fits_its_agent_count(tmp_path: Path) -> None:
     path = write(tmp_path, BASE + "policy: fleet-n2-scripted\ncruise_alt_m: 1.0\n")
     chosen = choose_policy(load_mission(path), str(path))
     assert chosen.name == "fleet-n2-scripted" and chosen.params.cruise_alt_m == 1.0
+    assert chosen.ticks_per_action == 1 and chosen.trained_safety_distance_m == 0.0
+
+
+THREE_VEHICLES = """\
+origin: {lat: 47.0, lon: 8.0, alt: 400.0}
+policy: fleet-n3-safe-maddpg
+vehicles:
+  - {name: a, system_id: 1, target: {ned_m: [1.0, 2.0]}}
+  - {name: b, system_id: 2, target: {ned_m: [-1.0, 2.0]}}
+  - {name: c, system_id: 3, target: {ned_m: [-1.0, -2.0]}}
+"""
+
+
+def test_a_trained_model_acts_at_its_training_rate(tmp_path: Path) -> None:
+    from gcs.policy_choice import choose_policy
+    from uavnav.errors import UserError
+    from uavnav.policy import load_model
+
+    trained = load_model("fleet-n3-safe-maddpg").config["env"]
+    path = write(tmp_path, THREE_VEHICLES + f"control_hz: {2 * trained['control_hz']}\n")
+    chosen = choose_policy(load_mission(path), str(path))
+    assert chosen.ticks_per_action == 2
+    expected = trained["collision_distance_m"] + trained["safety_margin_m"]
+    assert chosen.trained_safety_distance_m == pytest.approx(expected)
+
+    path = write(tmp_path, THREE_VEHICLES + f"control_hz: {1.5 * trained['control_hz']}\n")
+    with pytest.raises(UserError, match=r"key 'control_hz': .* is not a whole multiple of the .* Hz policy"):
+        choose_policy(load_mission(path), str(path))

@@ -20,6 +20,17 @@ Fleet action a = [pitch, yaw] in [-1, 1]^2: ``a[0] = +1`` tilts nose down by ``m
 forward), ``a[1]`` commands a yaw rate of ``a[1] * max_yaw_rate_rad_s`` (positive turns clockwise seen
 from above, i.e. north towards east). Roll is held level and altitude is held at ``cruise_alt_m`` by
 a proportional climb-rate loop that is part of this contract.
+
+Pair states (for the safety layer's ``pair_state`` input): for agent i and each other agent j, in
+the order of the observation, the state of that one separation, read from the joint observation:
+    horizontal distance, closing speed, crossing speed (relative velocity across the line of sight,
+    positive to the right), then per world
+    particle: line-of-sight unit vector (2), own velocity (2), the partner's velocity (2) -> 9;
+    fleet: vertical offset and vertical relative speed, the line-of-sight unit vector in the own and
+    in the partner's heading frame (forward, right; 2 + 2), own and partner's horizontal velocity
+    in their heading frames (2 + 2) -> 13.
+Distances are in metres (arena units in the particle world), speeds per second. Pitch acts along
+the heading, so the heading frames are what makes a pitch's effect on the separation learnable.
 """
 
 import dataclasses
@@ -187,6 +198,58 @@ def fleet_observations(
         ],
         axis=-1,
     ).astype(np.float32)
+
+
+def pair_state_dim(world: World) -> int:
+    return 9 if world == "particle" else 13
+
+
+def pair_states(obs: np.ndarray, spec: ObsActionSpec) -> np.ndarray:
+    """Pair states (..., N, N - 1, F) from joint observations (..., N, obs_dim); see the docstring."""
+    obs = np.asarray(obs, dtype=np.float64)
+    others = _other_indices(spec.num_agents)
+    if spec.world == "particle":
+        pos, vel = obs[..., 0:2], obs[..., 2:4]
+    else:
+        pos = obs[..., 0:3] * spec.params["arena_half_m"]
+        vel = obs[..., 3:6] * spec.params["velocity_scale_m_s"]
+    own_vel = np.broadcast_to(vel[..., :, None, :], (*vel.shape[:-1], spec.num_agents - 1, vel.shape[-1]))
+    partner_vel = vel[..., others, :]
+    offset = pos[..., others, :] - pos[..., :, None, :]
+    relative_vel = partner_vel - own_vel
+    distance = np.linalg.norm(offset[..., :2], axis=-1, keepdims=True)
+    line = offset[..., :2] / np.maximum(distance, 1e-6)
+    closing = -np.sum(line * relative_vel[..., :2], axis=-1, keepdims=True)
+    crossing = _cross(line, relative_vel[..., :2])
+    common = [distance, closing, crossing]
+    if spec.world == "particle":
+        features = [*common, line, own_vel, partner_vel]
+    else:
+        heading = obs[..., 12:14]
+        own_heading = np.broadcast_to(heading[..., :, None, :], line.shape)
+        partner_heading = heading[..., others, :]
+        features = [
+            *common,
+            offset[..., 2:3],
+            relative_vel[..., 2:3],
+            _in_heading_frame(line, own_heading),
+            _in_heading_frame(line, partner_heading),
+            _in_heading_frame(own_vel[..., :2], own_heading),
+            _in_heading_frame(partner_vel[..., :2], partner_heading),
+        ]
+    return np.concatenate(features, axis=-1).astype(np.float32)
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """z of a x b for horizontal (..., 2) vectors, (..., 1): positive when b points right of a (NED)."""
+    return (a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0])[..., None]
+
+
+def _in_heading_frame(vector: np.ndarray, heading_cos_sin: np.ndarray) -> np.ndarray:
+    """A horizontal NED vector (..., 2) as (forward, right) components for a heading (cos, sin)."""
+    c, s = heading_cos_sin[..., 0], heading_cos_sin[..., 1]
+    x, y = vector[..., 0], vector[..., 1]
+    return np.stack([c * x + s * y, -s * x + c * y], axis=-1)
 
 
 def altitude_hold_climb_rate(altitude_m: np.ndarray, params: FleetContractParams) -> np.ndarray:

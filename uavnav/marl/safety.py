@@ -13,6 +13,13 @@ separation's change does not come from the agent's own action:
 - ``learn_drift``: the network also outputs a drift h(o), c_next ~ c + h(o) + g(o)^T a;
 - ``SafetyInputs.ALL_OBSERVATIONS``: g_i reads the joint observation (the state s of Dalal et al.'s
   g(s; w) and thesis Sec. 3.3), which holds the other agents' velocities; o_i alone does not;
+- ``SafetyInputs.PAIR_STATE``: agent i's network is applied to each constraint separately and reads
+  only that pair's state (:func:`uavnav.contract.pair_states`: distance, closing and crossing speed,
+  the line of sight and both velocities, in the heading frames in the fleet world), all of it taken
+  from the joint observation. An MLP on the joint observation has to discover p_j - p_i, v_j - v_i
+  and a norm by itself; in the fleet world it predicted the separation 0.4 s ahead of close pairs
+  with an RMS error of 0.17 m, the pair state with 0.05 m, as good as constant-velocity
+  extrapolation, and it also learns how pitch moves the pair (docs/results-fleet.md);
 - ``partner_actions``: the model of pair (i, j) also has the partner's term, c_ij_next ~ c_ij + h_ij +
   g_ij^T a_i + g_ji^T a_j (one separation, seen from both sides); agent i's correction holds the
   partners' proposed actions fixed, so each agent of a closing pair corrects for both.
@@ -34,6 +41,7 @@ from typing import Any, NamedTuple
 import numpy as np
 import torch
 
+from uavnav.contract import ObsActionSpec, pair_state_dim, pair_states
 from uavnav.envs.base import MultiAgentEnv
 from uavnav.marl.networks import Activation, AgentMLPs
 from uavnav.marl.projection import least_norm_correction
@@ -44,6 +52,7 @@ class SafetyInputs(enum.Enum):
 
     OWN_OBSERVATION = "own_observation"  # o_i, thesis Algorithm 1
     ALL_OBSERVATIONS = "all_observations"  # (o_1, ..., o_N), the full state as in Dalal et al.
+    PAIR_STATE = "pair_state"  # per constraint, that pair's state from (o_1, ..., o_N)
 
 
 class SafetyCorrection(NamedTuple):
@@ -75,7 +84,12 @@ class SafetyLayer:
         slack_penalty: float,
         seed: int,
         responsibility: float = 1.0,
+        spec: ObsActionSpec | None = None,
     ) -> None:
+        """``spec`` (the world's observation spec) is needed by ``SafetyInputs.PAIR_STATE``."""
+        if inputs is SafetyInputs.PAIR_STATE and spec is None:
+            raise ValueError("SafetyInputs.PAIR_STATE needs the observation spec")
+        self.spec = spec
         self.num_agents = num_agents
         self.obs_dim = obs_dim
         self.action_dim = action_dim
@@ -93,17 +107,26 @@ class SafetyLayer:
         self.slack_penalty = slack_penalty
         self.responsibility = responsibility
         self.num_constraints = num_agents - 1
-        outputs = self.num_constraints * (action_dim + 1)
         generator = torch.Generator().manual_seed(seed)
-        in_dim = obs_dim if inputs is SafetyInputs.OWN_OBSERVATION else num_agents * obs_dim
+        if inputs is SafetyInputs.PAIR_STATE:
+            assert spec is not None
+            in_dim, outputs = pair_state_dim(spec.world), action_dim + 1
+        else:
+            in_dim = obs_dim if inputs is SafetyInputs.OWN_OBSERVATION else num_agents * obs_dim
+            outputs = self.num_constraints * (action_dim + 1)
         self.model = AgentMLPs(num_agents, in_dim, hidden, outputs, Activation.RELU, generator)
 
     def sensitivities(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """g (..., N, N-1, action_dim) and drift h (..., N, N-1) (zeros unless ``learn_drift``)."""
-        if self.inputs is SafetyInputs.ALL_OBSERVATIONS:
-            joint = obs.flatten(-2).unsqueeze(-2)
-            obs = joint.expand(*joint.shape[:-2], self.num_agents, joint.shape[-1])
-        out = self.model(obs).unflatten(-1, (self.num_constraints, self.action_dim + 1))
+        if self.inputs is SafetyInputs.PAIR_STATE:
+            assert self.spec is not None
+            pairs = torch.as_tensor(pair_states(obs.numpy(), self.spec))  # (..., N, K, F)
+            out = self.model(pairs.transpose(-2, -3)).transpose(-2, -3)  # each k through agent i's net
+        else:
+            if self.inputs is SafetyInputs.ALL_OBSERVATIONS:
+                joint = obs.flatten(-2).unsqueeze(-2)
+                obs = joint.expand(*joint.shape[:-2], self.num_agents, joint.shape[-1])
+            out = self.model(obs).unflatten(-1, (self.num_constraints, self.action_dim + 1))
         drift = out[..., -1] if self.learn_drift else torch.zeros_like(out[..., -1])
         return out[..., :-1], drift
 
@@ -158,6 +181,7 @@ class SafetyLayer:
             "margin": self.margin,
             "slack_penalty": self.slack_penalty,
             "responsibility": self.responsibility,
+            "spec": None if self.spec is None else self.spec.to_dict(),
             "model": self.model.state_dict(),
         }
 
@@ -175,6 +199,7 @@ class SafetyLayer:
             data["slack_penalty"],
             seed=0,
             responsibility=data.get("responsibility", 1.0),  # checkpoints made before the option: 1
+            spec=None if data.get("spec") is None else ObsActionSpec.from_dict(data["spec"]),
         )
         layer.model.load_state_dict(data["model"])
         return layer

@@ -293,6 +293,7 @@ class Trainer:
             s.slack_penalty,
             seed=self.config.seed + 1,
             responsibility=s.responsibility,
+            spec=self.env.spec,
         )
         data = collect_random_walks(
             self.env,
