@@ -113,3 +113,23 @@ def test_negative_seed_is_one_line_and_exit_2(checkpoint: Path) -> None:
     assert result.stderr.strip().splitlines() == [
         "uavnav eval: error: --seed: got -5, expected an integer >= 0"
     ]
+
+
+def test_safety_from_flies_another_models_layer_and_refuses_one_without(checkpoint: Path) -> None:
+    own = json.loads(uavnav("eval", "--checkpoint", str(checkpoint), "--episodes", "8", "--json").stdout)
+    borrowed = uavnav(
+        "eval", "--checkpoint", str(checkpoint), "--safety-from", str(checkpoint), "--episodes", "8", "--json"
+    )
+    assert borrowed.returncode == 0, borrowed.stderr
+    report = json.loads(borrowed.stdout)
+    assert report["model"] == f"{own['model']}+safety:{own['model']}"
+    assert report["interventions_per_episode"] == own["interventions_per_episode"]
+
+    refused = uavnav("eval", "--checkpoint", str(checkpoint), "--safety-from", "particle-n3-maddpg")
+    assert refused.returncode == 2
+    assert "particle-n3-maddpg: that model has no safety layer" in refused.stderr
+    assert len(refused.stderr.strip().splitlines()) == 1
+
+    other_n = uavnav("eval", "--checkpoint", str(checkpoint), "--safety-from", "particle-n5-safe-maddpg")
+    assert other_n.returncode == 2
+    assert "trained for 5 agents, the world has 3" in other_n.stderr

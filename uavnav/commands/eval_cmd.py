@@ -14,6 +14,7 @@ seeds S, S+1, ...; training never uses seeds below 2**30.
 
 examples:
   uavnav eval --model particle-n3-safe-maddpg --episodes 1000 --seed 7
+  uavnav eval --model fleet-n3-scripted --config fleet-n3-safe-maddpg --safety-from fleet-n3-safe-maddpg
   uavnav eval --checkpoint runs/particle-n3-maddpg-20260101-120000/model.pt --episodes 200 --json
 """
 
@@ -32,6 +33,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="FILE|NAME",
         help="evaluate in the world of this training config instead of the one the model was trained in "
         "(refused if the model was made for another world or number of agents)",
+    )
+    parser.add_argument(
+        "--safety-from",
+        metavar="NAME|PATH",
+        help="correct the actions with this model's safety layer instead of the model's own (e.g. the "
+        "scripted fleet controller with a trained layer); it must be made for the same world and N",
     )
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
 
@@ -71,6 +78,12 @@ def run(args: argparse.Namespace) -> int:
     worlds = min(args.worlds, args.episodes) if world is WorldKind.PARTICLE else 1
     env = make_world(world, env_config, worlds)
     check_spec(model.spec, env.spec, source, expected_by="the world")
+    if args.safety_from is not None:
+        donor = load_model(args.safety_from)
+        if donor.safety is None:
+            raise UserError(f"--safety-from {args.safety_from}: that model has no safety layer")
+        check_spec(donor.spec, env.spec, f"--safety-from {args.safety_from}", expected_by="the world")
+        model = model._replace(name=f"{model.name}+safety:{donor.name}", safety=donor.safety)
     report = evaluate(model, env, args.episodes, args.seed)
     if args.json:
         print(json.dumps(report.to_json()))

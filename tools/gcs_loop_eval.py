@@ -1,0 +1,170 @@
+"""The same fleet policy in-process and through the full GCS loop, on the same episodes (issue 6).
+
+For each test episode the fleet world of the model's training config draws the spawn points and
+targets (seed S, S+1, ...; every heading north, because a mission's vehicles spawn facing north).
+The episode is flown twice:
+
+- in-process: ``uavnav.envs.fleet.FleetEnv`` on ``fdm.Fleet`` (truth observations), the policy and
+  its safety layer, for the world's episode length;
+- through the GCS: a mission with those spawn points and targets, flown by ``uavnav gcs``'s code
+  path (``gcs.mission_run.fly_mission``) on a local SITL fleet with its default sensor noise, the
+  EKF's estimates as observations, MAVLink on loopback, at ``--control-hz`` (a multiple of the
+  policy's rate), with the world's reach radius and ``reach_s`` equal to the episode's duration.
+
+An episode counts as a success when every vehicle came within the reach radius during the
+episode's duration (the GCS then holds it there; in-process the policy keeps flying, so the
+world's own end-of-episode success is also printed). Prints per-episode lines and, with
+``--json``, one object of figures.
+
+    python tools/gcs_loop_eval.py --model fleet-n3-safe-maddpg --episodes 30 --speedup 2 [--json]
+"""
+
+import argparse
+import json
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import yaml
+
+from gcs.mission import load_mission
+from gcs.mission_run import fly_mission
+from uavnav.commands.fleet_backends import make_inprocess_fleet
+from uavnav.envs.fleet import FleetEnv, FleetEnvConfig
+from uavnav.policy import LoadedModel, load_model
+from uavnav.training_config import WorldKind, world_config_from_mapping
+
+ORIGIN = {"lat": 47.397742, "lon": 8.545594, "alt": 488.0}
+
+
+class NorthFacingSpawns:
+    """A FleetBackend wrapper: every vehicle spawns facing north; remembers the spawn points."""
+
+    def __init__(self, inner: Any) -> None:
+        self._inner = inner
+        self.spawn_ned = np.zeros((inner.num_vehicles, 3))
+
+    def __getattr__(self, name: str) -> Any:  # num_vehicles, control_period_s, step
+        return getattr(self._inner, name)
+
+    def reset(self, spawn_ned: np.ndarray, yaw_rad: np.ndarray, seed: int) -> Any:
+        self.spawn_ned = np.array(spawn_ned, dtype=float)
+        return self._inner.reset(spawn_ned, np.zeros_like(yaw_rad), seed)
+
+
+def fly_in_process(env: FleetEnv, model: LoadedModel, seed: int) -> tuple[np.ndarray, dict]:
+    """One episode; returns the spawn points and the episode's figures."""
+    obs = env.reset(seed=seed)
+    spawn = env.backend.spawn_ned.copy()
+    ever = np.zeros(env.num_agents, dtype=bool)
+    collisions, reached = 0, np.zeros(env.num_agents, dtype=bool)
+    for _ in range(env.episode_length):
+        actions = model.policy.act(obs)
+        if model.safety is not None:
+            actions = model.safety.correct(obs, env.constraint_values(), actions).actions
+        result = env.step(np.asarray(actions, dtype=np.float32))
+        obs, reached = result.obs, result.reached[0]
+        ever |= reached
+        collisions += int(result.collisions[0])
+    return spawn, {
+        "all_reached": bool(ever.all()),
+        "success_at_end": bool(reached.all()),
+        "collisions": collisions,
+    }
+
+
+def mission_text(
+    model_name: str, world: FleetEnvConfig, spawn: np.ndarray, targets: np.ndarray, hz: float
+) -> str:
+    vehicles = [
+        {
+            "name": f"uav{i + 1}",
+            "system_id": i + 1,
+            "connection": "sitl",
+            "spawn_ned_m": [round(float(spawn[i, 0]), 4), round(float(spawn[i, 1]), 4)],
+            "target": {"ned_m": [round(float(targets[i, 0]), 4), round(float(targets[i, 1]), 4)]},
+        }
+        for i in range(len(spawn))
+    ]
+    mission = {
+        "origin": ORIGIN,
+        "cruise_alt_m": world.cruise_alt_m,
+        "policy": model_name,
+        "control_hz": hz,
+        "reach_radius_m": world.reach_radius_m,
+        "min_separation_m": world.collision_distance_m,
+        "end_action": "hover",
+        "geofence": {"half_width_m": world.arena_half_m + 1.0, "max_alt_m": 3.0},
+        "timeouts": {"reach_s": world.episode_length / world.control_hz, "hover_s": 0.5},
+        "vehicles": vehicles,
+    }
+    return yaml.safe_dump(mission, sort_keys=False)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--model", default="fleet-n3-safe-maddpg", help="a shipped fleet model name")
+    parser.add_argument("--episodes", type=int, default=30)
+    parser.add_argument("--seed", type=int, default=7)
+    parser.add_argument("--speedup", type=float, default=2.0, help="SITL speedup of the GCS runs")
+    parser.add_argument("--control-hz", type=float, default=10.0, help="the GCS control loop's rate")
+    parser.add_argument("--out", type=Path, default=None, help="where the GCS run directories go")
+    parser.add_argument("--json", action="store_true")
+    args = parser.parse_args(argv)
+    torch.set_num_threads(1)
+
+    model = load_model(args.model)
+    stored = model.config
+    world = world_config_from_mapping(WorldKind.FLEET, stored["env"], source=f"{args.model} (stored config)")
+    backend = NorthFacingSpawns(make_inprocess_fleet(world))
+    env = FleetEnv(world, backend)
+    out = args.out or Path(tempfile.mkdtemp(prefix="gcs-loop-eval-"))
+    rows = []
+    for episode in range(args.episodes):
+        seed = args.seed + episode
+        spawn, in_process = fly_in_process(env, model, seed)
+        path = out / f"episode-{seed}.yaml"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(mission_text(args.model, world, spawn, env.targets[0], args.control_hz))
+        mission = load_mission(path)
+        code, summary = fly_mission(
+            mission, str(path), out / f"episode-{seed}", speedup=args.speedup, show_table=False
+        )
+        gcs = {
+            "all_reached": all(v["reached"] for v in summary["vehicles"]),
+            "exit_code": int(code),
+            "min_separation_m": summary["min_separation_m"],
+            "late_tick_fraction": summary["late_tick_fraction"],
+        }
+        rows.append({"seed": seed, "in_process": in_process, "gcs": gcs})
+        print(json.dumps(rows[-1]), file=sys.stderr, flush=True)
+    in_rate = float(np.mean([r["in_process"]["all_reached"] for r in rows]))
+    gcs_rate = float(np.mean([r["gcs"]["all_reached"] for r in rows]))
+    figures = {
+        "model": args.model,
+        "episodes": args.episodes,
+        "seed": args.seed,
+        "speedup": args.speedup,
+        "control_hz": args.control_hz,
+        "in_process_all_reached_rate": in_rate,
+        "in_process_success_at_end_rate": float(np.mean([r["in_process"]["success_at_end"] for r in rows])),
+        "in_process_collisions": int(sum(r["in_process"]["collisions"] for r in rows)),
+        "gcs_all_reached_rate": gcs_rate,
+        "difference_points": round(100.0 * (gcs_rate - in_rate), 1),
+        "gcs_min_separation_m": min(r["gcs"]["min_separation_m"] for r in rows),
+        "gcs_max_late_tick_fraction": max(r["gcs"]["late_tick_fraction"] for r in rows),
+        "run_directory": str(out),
+    }
+    if args.json:
+        print(json.dumps(figures))
+    else:
+        for key, value in figures.items():
+            print(f"{key:34s} {value}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
