@@ -1,7 +1,10 @@
-# Tuned preset (not the thesis defaults, which are the schema defaults): 32 parallel worlds, one
-# update per vectorised step, smaller learning rates, ReLU networks. The safety layer reads all
-# observations, learns the drift and the partner's action term, and keeps a 0.1 margin.
-# See docs/results-particle.md.
+# Tuned preset (not the thesis defaults, which are the schema defaults): 32 parallel worlds,
+# smaller learning rates, ReLU networks. The safety layer reads all observations, learns the drift
+# and the partner's action term, with a 0.1 margin. Two N=7 departures from the N=3/5 configs (the
+# world is unchanged), see docs/results-particle.md "Notes": two learner updates per vectorised
+# step (with one, one of the seven actors had not learned to reach its target after 14 400
+# episodes), and responsibility 0.5 (each agent of a closing pair removes half of the pair's
+# predicted violation; with 1 both overshoot, and pairs held each other off short of their targets).
 algorithm: safe-maddpg
 world: particle
 env: {num_agents: 7}
@@ -17,7 +20,7 @@ learner:
   batch_size: 512
   buffer_size: 300000
   steps_per_update: 1
-  updates_per_round: 1
+  updates_per_round: 2
   warmup_transitions: 4096
 exploration:
   episodes: 14400
@@ -34,5 +37,6 @@ safety:
   learn_drift: true
   partner_actions: true
   margin: 0.1
+  responsibility: 0.5
 log_interval_episodes: 320
 checkpoint_interval_episodes: 1600
