@@ -3,12 +3,12 @@
 # rate, 70-step (14 s) episodes after the ascent, a 0.5 m reach radius (5 % of the arena, as in
 # 2D), the shaped reward with a hover bonus of 5 per step inside it, pitch limited to 0.2 rad,
 # Adam at 1e-3 and batch 512 (the particle preset's, not Table 5.3's 0.01 / 1024), one update per
-# 4 environment steps, 3000 episodes of which the noise anneals over the first 700 (success rose
+# 4 environment steps, 4000 episodes of which the noise anneals over the first 700 (success rose
 # only in the noise-free episodes). The safety layer reads each pair's state (pair_state), models
-# both partners' actions and predicts 3 steps (0.6 s) ahead with a 0.2 margin: with the scripted
-# controller that cut collisions from 174 to 15 per 1000 episodes (docs/results-fleet.md). No
-# demonstrations: warm starts from the scripted controller (exploration.demonstration_episodes /
-# imitation_updates) did worse here; docs/results-fleet.md.
+# both partners' actions and predicts 3 steps (0.6 s) ahead with a 0.3 margin (with the scripted
+# controller a 0.2 margin cut collisions from 174 to 15 per 1000 episodes). No demonstrations: warm
+# starts from the scripted controller (exploration.demonstration_episodes / imitation_updates) did
+# worse here. See docs/results-fleet.md.
 algorithm: safe-maddpg
 world: fleet
 env:
@@ -37,7 +37,7 @@ learner:
   steps_per_update: 4
   warmup_transitions: 2048
 exploration:
-  episodes: 3000
+  episodes: 4000
   exploration_episodes: 700
   init_noise_scale: 0.3
   final_noise_scale: 0.0
@@ -49,6 +49,6 @@ safety:
   inputs: pair_state
   learn_drift: true
   partner_actions: true
-  margin: 0.2
+  margin: 0.3
 log_interval_episodes: 50
 checkpoint_interval_episodes: 200
