@@ -133,3 +133,16 @@ def test_safety_from_flies_another_models_layer_and_refuses_one_without(checkpoi
     other_n = uavnav("eval", "--checkpoint", str(checkpoint), "--safety-from", "particle-n5-safe-maddpg")
     assert other_n.returncode == 2
     assert "trained for 5 agents, the world has 3" in other_n.stderr
+
+
+def test_the_scripted_fleet_controller_is_built_for_the_worlds_pitch_limit(tmp_path: Path) -> None:
+    config = tmp_path / "fleet.yaml"
+    config.write_text(
+        "algorithm: maddpg\nworld: fleet\n"
+        "env: {num_agents: 2, control_hz: 5.0, episode_length: 5, max_pitch_rad: 0.2}\n"
+    )
+    result = uavnav(
+        "eval", "--model", "fleet-n2-scripted", "--config", str(config), "--episodes", "1", "--json"
+    )
+    assert result.returncode == 0, result.stderr
+    assert json.loads(result.stdout)["episodes"] == 1

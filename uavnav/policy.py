@@ -29,6 +29,7 @@ __all__ = [
     "list_models",
     "list_scripted_baselines",
     "load_model",
+    "scripted_model_for",
     "shipped_model_path",
 ]
 
@@ -131,10 +132,16 @@ def load_model(name_or_path: str) -> LoadedModel:
 def _scripted_model(num_agents: int) -> LoadedModel:
     from uavnav.contract import fleet_spec
     from uavnav.envs.fleet import FleetEnvConfig
+
+    return scripted_model_for(fleet_spec(num_agents, FleetEnvConfig(num_agents=num_agents).contract))
+
+
+def scripted_model_for(env_spec: ObsActionSpec) -> LoadedModel:
+    """The scripted heading controller built for a fleet world's own contract (its pitch limit
+    and scales), e.g. to evaluate it in the world of a training config."""
     from uavnav.scripted import ScriptedHeadingPolicy
 
-    config = FleetEnvConfig(num_agents=num_agents)
-    env_spec = fleet_spec(num_agents, config.contract)
+    num_agents = env_spec.num_agents
     return LoadedModel(
         name=f"fleet-n{num_agents}-scripted",
         algorithm="scripted",

@@ -50,7 +50,7 @@ def run(args: argparse.Namespace) -> int:
     from uavnav.contract import check_spec
     from uavnav.errors import UserError
     from uavnav.evaluation import evaluate
-    from uavnav.policy import load_model
+    from uavnav.policy import load_model, scripted_model_for
     from uavnav.training_config import WorldKind, load_train_config, world_config_from_mapping
 
     torch.set_num_threads(1)
@@ -77,6 +77,8 @@ def run(args: argparse.Namespace) -> int:
         )
     worlds = min(args.worlds, args.episodes) if world is WorldKind.PARTICLE else 1
     env = make_world(world, env_config, worlds)
+    if model.algorithm == "scripted" and env.spec.world == "fleet":
+        model = scripted_model_for(env.spec)  # the controller adapts to the world's pitch limit and scales
     check_spec(model.spec, env.spec, source, expected_by="the world")
     if args.safety_from is not None:
         donor = load_model(args.safety_from)
