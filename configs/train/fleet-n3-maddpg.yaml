@@ -1,25 +1,22 @@
-# MADDPG (no safety layer) in the 3D JSBSim fleet world, N = 3 (issue 6). Started from the Webots column of
-# thesis Table 5.4 (2000 exploration episodes, initial noise 0.3 -> 0.0) and tuned: 5 Hz policy
-# rate, 60-step (12 s) episodes after the ascent, a 0.5 m reach radius (5 % of the arena, as in
-# 2D), the shaped reward with a hover bonus, Adam at 1e-3 and batch 512 (the particle preset's,
-# not Table 5.3's 0.01 / 1024), one update per 4 environment steps, 1500 episodes (what the deadline
-# of this work allowed). No demonstrations: warm starts from the scripted controller
-# (exploration.demonstration_episodes / imitation_updates) did worse here; docs/results-fleet.md.
-# Same settings as fleet-n3-safe-maddpg, without the safety layer. See docs/results-fleet.md.
+# MADDPG (no safety layer) in the 3D JSBSim fleet world, N = 3 (issue 6): the world, learner and
+# exploration settings of fleet-n3-safe-maddpg without its safety layer, so that the two compare
+# like for like (thesis Fig. 6.10); 3000 episodes. See fleet-n3-safe-maddpg.yaml for how the
+# settings were reached, and docs/results-fleet.md.
 algorithm: maddpg
 world: fleet
 env:
   num_agents: 3
   control_hz: 5.0
-  episode_length: 60
+  episode_length: 70
   reach_radius_m: 0.5
   safety_margin_m: 0.4
   reward: shaped
   progress_weight: 5.0
   heading_weight: 0.2
   distance_weight: 0.3
-  reach_bonus: 3.0
+  reach_bonus: 5.0
   collision_penalty: 10.0
+  max_pitch_rad: 0.2
 seed: 1
 learner:
   actor_lr: 0.001
@@ -33,8 +30,8 @@ learner:
   steps_per_update: 4
   warmup_transitions: 2048
 exploration:
-  episodes: 1500
-  exploration_episodes: 1200
+  episodes: 3000
+  exploration_episodes: 700
   init_noise_scale: 0.3
   final_noise_scale: 0.0
 log_interval_episodes: 50
