@@ -9,7 +9,9 @@ The episode is flown twice:
 - through the GCS: a mission with those spawn points and targets, flown by ``uavnav gcs``'s code
   path (``gcs.mission_run.fly_mission``) on a local SITL fleet with its default sensor noise, the
   EKF's estimates as observations, MAVLink on loopback, at ``--control-hz`` (a multiple of the
-  policy's rate), with the world's reach radius and ``reach_s`` equal to the episode's duration.
+  policy's rate), with the world's reach radius, ``reach_s`` equal to the episode's duration and
+  a geofence ``--fence-margin`` metres beyond the arena (the world has none; a vehicle outside it is
+  landed, so the episode fails).
 
 An episode counts as a success when every vehicle came within the reach radius during the
 episode's duration (the GCS then holds it there; in-process the policy keeps flying, so the
@@ -77,7 +79,12 @@ def fly_in_process(env: FleetEnv, model: LoadedModel, seed: int) -> tuple[np.nda
 
 
 def mission_text(
-    model_name: str, world: FleetEnvConfig, spawn: np.ndarray, targets: np.ndarray, hz: float
+    model_name: str,
+    world: FleetEnvConfig,
+    spawn: np.ndarray,
+    targets: np.ndarray,
+    hz: float,
+    fence_margin_m: float,
 ) -> str:
     vehicles = [
         {
@@ -97,7 +104,7 @@ def mission_text(
         "reach_radius_m": world.reach_radius_m,
         "min_separation_m": world.collision_distance_m,
         "end_action": "hover",
-        "geofence": {"half_width_m": world.arena_half_m + 1.0, "max_alt_m": 3.0},
+        "geofence": {"half_width_m": world.arena_half_m + fence_margin_m, "max_alt_m": 3.0},
         "timeouts": {"reach_s": world.episode_length / world.control_hz, "hover_s": 0.5},
         "vehicles": vehicles,
     }
@@ -111,6 +118,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=7)
     parser.add_argument("--speedup", type=float, default=2.0, help="SITL speedup of the GCS runs")
     parser.add_argument("--control-hz", type=float, default=10.0, help="the GCS control loop's rate")
+    parser.add_argument(
+        "--fence-margin",
+        type=float,
+        default=1.0,
+        help="the missions' geofence: this many metres beyond the arena (the world has no fence)",
+    )
     parser.add_argument("--out", type=Path, default=None, help="where the GCS run directories go")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
@@ -128,7 +141,9 @@ def main(argv: list[str] | None = None) -> int:
         spawn, in_process = fly_in_process(env, model, seed)
         path = out / f"episode-{seed}.yaml"
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(mission_text(args.model, world, spawn, env.targets[0], args.control_hz))
+        path.write_text(
+            mission_text(args.model, world, spawn, env.targets[0], args.control_hz, args.fence_margin)
+        )
         mission = load_mission(path)
         code, summary = fly_mission(
             mission, str(path), out / f"episode-{seed}", speedup=args.speedup, show_table=False
@@ -149,6 +164,8 @@ def main(argv: list[str] | None = None) -> int:
         "seed": args.seed,
         "speedup": args.speedup,
         "control_hz": args.control_hz,
+        "fence_margin_m": args.fence_margin,
+        "gcs_exit_codes": sorted({r["gcs"]["exit_code"] for r in rows}),
         "in_process_all_reached_rate": in_rate,
         "in_process_success_at_end_rate": float(np.mean([r["in_process"]["success_at_end"] for r in rows])),
         "in_process_collisions": int(sum(r["in_process"]["collisions"] for r in rows)),
