@@ -161,14 +161,7 @@ def test_partner_term_uses_the_partners_own_view_of_the_pair() -> None:
 
 def test_partner_actions_make_both_agents_of_a_pair_brake() -> None:
     """Two agents closing head-on: with a perfect pair model each pushes away from the other."""
-    layer = SafetyLayer(2, 4, 2, (8,), SafetyInputs.OWN_OBSERVATION, True, True, 0.0, 1e6, seed=0)
-    with torch.no_grad():  # g_01 = (0.05, 0) (agent 0 moving +x closes), g_10 = (-0.05, 0); no drift
-        for w in layer.model.weights:
-            w.zero_()
-        for b in layer.model.biases:
-            b.zero_()
-        layer.model.biases[-1][0] = torch.tensor([0.05, 0.0, 0.0])
-        layer.model.biases[-1][1] = torch.tensor([-0.05, 0.0, 0.0])
+    layer = _head_on_pair(1.0)  # agent 0 moving +x closes the pair, agent 1 moving -x too
     obs = np.zeros((1, 2, 4), dtype=np.float32)
     constraints = np.array([[[-0.06], [-0.06]]])  # 0.06 of slack left
     actions = np.array([[[1.0, 0.0], [-1.0, 0.0]]], dtype=np.float32)  # together they close 0.1

@@ -4,6 +4,7 @@ advanced period by period in the test's thread (deterministic, no sockets, no wa
 from collections.abc import Callable
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
+from sitl_frames import InProcessGcs
 
 from fdm.sitl.personality import ArduCopterMode, Px4Mode
 from fdm.sitl.server import SitlConfig, SitlFleet
@@ -12,32 +13,16 @@ M = mavlink
 PERIODS_PER_S = 50
 
 
-class Gcs:
-    """Packs frames from system 255 straight into vehicle 1's link and decodes what it answers."""
-
-    def __init__(self, sitl: SitlFleet) -> None:
-        self.sitl = sitl
-        self.link = sitl.links[0]
-        self.codec = mavlink.MAVLink(None, 255, 190)
-        self.decoder = mavlink.MAVLink(None)
-        self.received: list[mavlink.MAVLink_message] = []
-        self.link._send_bytes = self._capture  # the test stands in for the socket
-
-    def _capture(self, data: bytes) -> None:
-        self.received.append(self.decoder.decode(bytearray(data)))
-
-    def send(self, msg: mavlink.MAVLink_message) -> None:
-        frame = bytes(msg.pack(self.codec))
-        self.codec.seq = (self.codec.seq + 1) % 256
-        self.link.receive("gcs", frame, True)
+class Gcs(InProcessGcs):
+    """The in-process test client plus the commands and clock these failsafe tests drive."""
 
     def command(self, cmd: int, *params: float) -> int:
         p = list(params) + [0.0] * (7 - len(params))
         self.received.clear()
         self.send(self.codec.command_long_encode(1, 1, cmd, 0, *p))
-        acks = [m for m in self.received if m.get_type() == "COMMAND_ACK" and m.command == cmd]
+        acks = self.acks(cmd)
         assert len(acks) == 1
-        return acks[0].result
+        return acks[0]
 
     def heartbeat(self) -> None:
         self.send(self.codec.heartbeat_encode(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0))
@@ -52,7 +37,7 @@ class Gcs:
             self.sitl.advance_periods(1)
 
     def texts(self) -> list[str]:
-        return [m.text for m in self.received if m.get_type() == "STATUSTEXT"]
+        return [m.text for m in self.of_type("STATUSTEXT")]
 
     def height(self) -> float:
         return float(-self.sitl.fleet.truth().pos_ned[0, 2])

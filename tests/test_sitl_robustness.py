@@ -11,6 +11,7 @@ import time
 import numpy as np
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
+from sitl_frames import InProcessGcs as Gcs
 
 from fdm.sitl.params import ParamStore
 from fdm.sitl.personality import ArduCopterMode, ArduPilotPersonality, Personality, Px4Personality
@@ -18,29 +19,6 @@ from fdm.sitl.server import SitlConfig, SitlFleet
 
 M = mavlink
 NAN, INF = math.nan, math.inf
-
-
-class Gcs:
-    """Frames from system 255 straight into vehicle 1's link; decodes what the vehicle answers."""
-
-    def __init__(self, sitl: SitlFleet) -> None:
-        self.sitl = sitl
-        self.link = sitl.links[0]
-        self.codec = mavlink.MAVLink(None, 255, 190)
-        self.decoder = mavlink.MAVLink(None)
-        self.received: list[mavlink.MAVLink_message] = []
-        self.link._send_bytes = lambda data: self.received.append(self.decoder.decode(bytearray(data)))
-
-    def send(self, msg: mavlink.MAVLink_message) -> None:
-        frame = bytes(msg.pack(self.codec))
-        self.codec.seq = (self.codec.seq + 1) % 256
-        self.link.receive("gcs", frame, True)
-
-    def acks(self, command: int) -> list[int]:
-        return [m.result for m in self.received if m.get_type() == "COMMAND_ACK" and m.command == command]
-
-    def of_type(self, kind: str) -> list[mavlink.MAVLink_message]:
-        return [m for m in self.received if m.get_type() == kind]
 
 
 @pytest.fixture(params=["ardupilot", "px4"])
