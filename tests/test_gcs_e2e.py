@@ -24,6 +24,9 @@ ROOT = Path(__file__).resolve().parents[1]
 THREE = ROOT / "configs" / "missions" / "three-uav.yaml"
 FIVE = ROOT / "configs" / "missions" / "five-uav.yaml"
 SPEEDUP = 3.0
+# The lossy-link run adds a proxy thread per vehicle; at 3x on a loaded 2-core machine the SITL
+# fell behind and vehicles drifted out of the fence, a test-machine artefact, not a link one.
+LOSSY_SPEEDUP = 1.5
 
 pytestmark = pytest.mark.slow
 
@@ -34,12 +37,14 @@ def free_port() -> int:
         return sock.getsockname()[1]
 
 
-def on_free_ports(mission: MissionConfig, personality: Personality) -> MissionConfig:
-    """The mission on a SITL fleet at SPEEDUP on free ports (other suites may use the defaults)."""
+def on_free_ports(
+    mission: MissionConfig, personality: Personality, speedup: float = SPEEDUP
+) -> MissionConfig:
+    """The mission on a SITL fleet at ``speedup`` on free ports (other suites may use the defaults)."""
     kind = "tcp" if personality is Personality.ARDUPILOT else "udpout"
     base = free_port()
     endpoint = f"{kind}:127.0.0.1:{base if base < 60000 else base - 5000}"
-    sitl = SitlConfig(personality=personality, speedup=SPEEDUP, seed=3, endpoint=endpoint)
+    sitl = SitlConfig(personality=personality, speedup=speedup, seed=3, endpoint=endpoint)
     return dataclasses.replace(mission, sitl=sitl)
 
 
@@ -88,11 +93,11 @@ def test_lossy_delayed_links_still_complete_without_separation_violation(
 ) -> None:
     """20 % of frames dropped each way and 100 ms (vehicle time) added on every link; for PX4 the
     GCS closes the altitude loop itself, through that delay."""
-    mission = on_free_ports(load_mission(THREE), personality)
+    mission = on_free_ports(load_mission(THREE), personality, LOSSY_SPEEDUP)
     proxies: list[LossyProxy] = []
 
     def through_proxy(index: int, url: str) -> str:
-        proxy = LossyProxy(url, loss=0.2, delay_s=0.1 / SPEEDUP, seed=index)
+        proxy = LossyProxy(url, loss=0.2, delay_s=0.1 / LOSSY_SPEEDUP, seed=index)
         proxies.append(proxy)
         return proxy.gcs_url
 
