@@ -62,12 +62,16 @@ def test_json_schema(checkpoint: Path) -> None:
     assert 0.0 <= report["success_rate"] <= 1.0
     assert report["mean_time_to_target_s"] is None or report["mean_time_to_target_s"] > 0
     assert report["algorithm"] == "safe-maddpg"
+    rates = report["agent_reach_rates"]
+    assert len(rates) == 3 and all(0.0 <= r <= 1.0 for r in rates)
+    assert min(rates) >= report["success_rate"]  # an episode succeeds only when every agent reached
 
 
 def test_table_output(checkpoint: Path) -> None:
     result = uavnav("eval", "--checkpoint", str(checkpoint), "--episodes", "5")
     assert result.returncode == 0, result.stderr
     assert "success rate" in result.stdout and "collisions per 1000" in result.stdout
+    assert "reached, per agent" in result.stdout
 
 
 def test_same_seed_same_report_and_episode_count_is_exact(checkpoint: Path) -> None:

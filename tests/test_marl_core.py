@@ -1,6 +1,7 @@
 """MADDPG's parts: per-agent networks, OU noise schedule, replay buffers, and one learner update."""
 
 import numpy as np
+import pytest
 import torch
 
 from uavnav.marl.maddpg import MADDPG, MaddpgSettings
@@ -140,3 +141,42 @@ def test_critic_learns_the_reward_of_a_one_step_world() -> None:
     assert last.td_errors.shape == (256,)
     learned = agent.act(obs[:100])
     assert np.all(np.abs(learned.mean(axis=0) - 0.5) < 0.2)
+
+
+def test_a_shared_network_is_one_network_for_every_agent() -> None:
+    nets = AgentMLPs(3, 4, (8,), 2, Activation.RELU, torch.Generator().manual_seed(3), shared=True)
+    x = torch.randn(5, 1, 4).expand(5, 3, 4)  # the same input for every agent
+    out = nets(x)
+    torch.testing.assert_close(out[:, 1], out[:, 0])
+    torch.testing.assert_close(out[:, 2], out[:, 0])
+    exported = [nets.agent_state_dict(i) for i in range(3)]
+    separate = AgentMLPs(3, 4, (8,), 2, Activation.RELU, torch.Generator().manual_seed(4))
+    separate.load_agent_state_dicts(exported)  # the checkpoint format does not change
+    torch.testing.assert_close(separate(x), out)
+    (nets(torch.randn(5, 3, 4))[:, 2]).sum().backward()  # agent 2's loss alone reaches the weights
+    assert all(p.grad.abs().max() > 0 for p in nets.parameters())
+    different = [exported[0], exported[1], separate.agent_state_dict(0)]
+    different[2] = {k: v + 1.0 for k, v in different[2].items()}
+    with pytest.raises(ValueError, match="identical"):
+        nets.load_agent_state_dicts(different)
+
+
+def test_a_shared_actor_learns_from_another_agents_critic() -> None:
+    """Only agent 0 is rewarded (for a = (0.5, 0.5)); agent 1's critic sees a constant 0. A shared
+    actor moves agent 1 to 0.5 as well; with separate actors agent 1 only drifts on critic noise."""
+    rng = np.random.default_rng(0)
+    obs = rng.normal(size=(4096, 2, 4)).astype(np.float32)
+    actions = rng.uniform(-1, 1, size=(4096, 2, 2)).astype(np.float32)
+    rewards = np.stack([-np.sum((actions[:, 0] - 0.5) ** 2, axis=1), np.zeros(4096)], axis=1)
+    buffer = ReplayBuffer(4096, 2, 4, 2)
+    buffer.add(obs, actions, rewards, obs)
+    learned = {}
+    for shared in (False, True):
+        settings = SETTINGS._replace(gamma=0.0, critic_lr=3e-3, actor_lr=3e-3, shared_actor=shared)
+        agent = MADDPG(2, 4, 2, settings, seed=0)
+        for _ in range(600):
+            agent.update(buffer.sample(256, rng))
+        learned[shared] = agent.act(obs[:100]).mean(axis=0)
+    assert np.all(np.abs(learned[True] - 0.5) < 0.2)  # both agents
+    assert np.all(np.abs(learned[False][0] - 0.5) < 0.2)
+    assert np.linalg.norm(learned[False][1] - 0.5) > 0.3

@@ -41,6 +41,7 @@ class EvalReport:
     interventions_per_episode: float  # safety-layer corrections (agent-steps) per episode
     infeasible_per_episode: float  # agent-steps that needed the soft fallback, per episode
     mean_time_to_target_s: float | None  # first time an agent is within reach, over agents that reached
+    agent_reach_rates: tuple[float, ...]  # per agent, the share of episodes it ended within reach
     best: EpisodeTrace | None = None  # highest mean-reward episode (thesis Figs 6.5, 6.7)
     worst: EpisodeTrace | None = None  # lowest (Figs 6.6, 6.8)
 
@@ -67,6 +68,7 @@ def evaluate(
         "infeasible": [],
     }
     times: list[float] = []
+    reached_counts = np.zeros(n, dtype=np.int64)
     best: EpisodeTrace | None = None
     worst: EpisodeTrace | None = None
     done = 0
@@ -101,6 +103,7 @@ def evaluate(
             first_reach[newly] = (t + 1) * env.step_seconds
         take = min(b, episodes - done)
         success = reached.all(axis=1)
+        reached_counts += reached[:take].sum(axis=0)
         for key, value in (
             ("rewards", rewards.mean(axis=1)),
             ("collisions", collisions),
@@ -141,6 +144,7 @@ def evaluate(
         interventions_per_episode=float(np.mean(totals["interventions"])),
         infeasible_per_episode=float(np.mean(totals["infeasible"])),
         mean_time_to_target_s=float(np.mean(times)) if times else None,
+        agent_reach_rates=tuple(float(c) / episodes for c in reached_counts),
         best=best,
         worst=worst,
     )

@@ -58,6 +58,7 @@ class LearnerConfig:
     warmup_transitions: int = setting(1024, ge=1)
     grad_clip: float = setting(0.5, gt=0)
     action_penalty: float = setting(1e-3, ge=0)
+    shared_actor: bool = False  # one actor for all agents (parameter sharing); critics stay per agent
 
     def __post_init__(self) -> None:
         if not self.hidden or any(h < 1 for h in self.hidden):
@@ -110,6 +111,8 @@ class SafetyConfig:
     margin: float = setting(0.0, ge=0)
     slack_penalty: float = setting(1e6, gt=0)
     responsibility: float = setting(1.0, gt=0, le=1)  # share of a pair's excess each agent removes
+    # > 0: constraints include each pair's braking distance closing^2 / (2 braking_decel); 0 = off
+    braking_decel: float = setting(0.0, ge=0)
 
     def __post_init__(self) -> None:
         if self.responsibility < 1.0 and not self.partner_actions:

@@ -1,10 +1,11 @@
 # Tuned preset (not the thesis defaults, which are the schema defaults): 32 parallel worlds,
 # smaller learning rates, ReLU networks. The safety layer reads all observations, learns the drift
-# and the partner's action term, with a 0.1 margin. Two N=7 departures from the N=3/5 configs (the
-# world is unchanged), see docs/results-particle.md "Notes": two learner updates per vectorised
-# step (with one, one of the seven actors had not learned to reach its target after 14 400
-# episodes), and responsibility 0.5 (each agent of a closing pair removes half of the pair's
-# predicted violation; with 1 both overshoot, and pairs held each other off short of their targets).
+# and the partner's action term, with a 0.1 margin. Three N=7 departures from the N=3/5 configs
+# (the world is unchanged), see docs/results-particle.md "Safe-MADDPG at N = 7": one actor shared
+# by the seven agents (with seven actors one of them never learned to reach its target, in every
+# run), two learner updates per vectorised step, and responsibility 0.5 (each agent of a closing
+# pair removes half of the pair's predicted violation; with 1 both overshoot, and pairs held each
+# other off short of their targets).
 algorithm: safe-maddpg
 world: particle
 env: {num_agents: 7}
@@ -21,6 +22,7 @@ learner:
   buffer_size: 300000
   steps_per_update: 1
   updates_per_round: 2
+  shared_actor: true
   warmup_transitions: 4096
 exploration:
   episodes: 14400

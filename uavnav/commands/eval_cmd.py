@@ -104,4 +104,5 @@ def run(args: argparse.Namespace) -> int:
     print(f"  interventions per episode  {report.interventions_per_episode:.2f}")
     print(f"  infeasible per episode     {report.infeasible_per_episode:.2f}")
     print(f"  mean time to target        {time_to_target}")
+    print(f"  reached, per agent         {' '.join(f'{r:.1%}' for r in report.agent_reach_rates)}")
     return 0

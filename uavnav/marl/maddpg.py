@@ -11,6 +11,11 @@ Algorithm 1:
 - actor loss  -mean_j Q_i(o^j, a_1^j, .., mu_i(o_i^j), .., a_N^j) plus a small penalty on the
   actor's pre-tanh output, which keeps the tanh out of saturation (as in the reference MADDPG code);
 - soft target updates with tau.
+
+With ``shared_actor`` all agents act with one actor network (the agents are interchangeable and
+each observation is the agent's own view), trained on the sum of the N critics' actor losses; the
+critics stay per agent. An actor whose own critic gives it no useful gradient still learns from the
+other agents' critics (docs/results-particle.md, N = 7).
 """
 
 from typing import Any, NamedTuple
@@ -32,6 +37,7 @@ class MaddpgSettings(NamedTuple):
     activation: Activation
     grad_clip: float
     action_penalty: float
+    shared_actor: bool = False  # one actor network for all agents (parameter sharing)
 
 
 class UpdateStats(NamedTuple):
@@ -63,6 +69,7 @@ class MADDPG:
                 generator,
                 output_tanh=True,
                 final_init_scale=3e-3,
+                shared=settings.shared_actor,
             )
 
         def critic() -> AgentMLPs:

@@ -5,6 +5,10 @@ in Python is slow, so :class:`AgentMLPs` stores the N networks' weights stacked 
 evaluates them together with one ``einsum`` per layer; each agent's parameters still only ever see
 its own gradients. Sizes follow thesis Sec. 5.6.1 (hidden width 64, two hidden layers).
 
+With ``shared`` one network serves all N agents (parameter sharing, as in Gupta et al. 2017,
+"Cooperative multi-agent control using deep reinforcement learning"): it is stored once and applied
+to every agent's input, and its gradient is the sum over the agents.
+
 A single agent's network can be exported as a plain ``nn.Sequential``-style ``state_dict``
 (``"0.weight"`` with shape (out, in), ``"0.bias"``, ``"2.weight"``, ...) for the checkpoint format.
 """
@@ -41,9 +45,12 @@ class AgentMLPs(nn.Module):
         generator: torch.Generator,
         output_tanh: bool = False,
         final_init_scale: float | None = None,
+        shared: bool = False,
     ) -> None:
         super().__init__()
         self.num_agents = num_agents
+        self.shared = shared
+        stored = 1 if shared else num_agents
         self.sizes = (in_dim, *hidden, out_dim)
         self.activation = activation
         self.output_tanh = output_tanh
@@ -52,15 +59,16 @@ class AgentMLPs(nn.Module):
         for layer, (fan_in, fan_out) in enumerate(zip(self.sizes[:-1], self.sizes[1:], strict=True)):
             last = layer == len(self.sizes) - 2
             bound = final_init_scale if last and final_init_scale is not None else 1.0 / math.sqrt(fan_in)
-            weight = (torch.rand(num_agents, fan_in, fan_out, generator=generator) * 2 - 1) * bound
-            bias = (torch.rand(num_agents, fan_out, generator=generator) * 2 - 1) * bound
+            weight = (torch.rand(stored, fan_in, fan_out, generator=generator) * 2 - 1) * bound
+            bias = (torch.rand(stored, fan_out, generator=generator) * 2 - 1) * bound
             self.weights.append(nn.Parameter(weight))
             self.biases.append(nn.Parameter(bias))
 
     def pre_activation(self, x: torch.Tensor) -> torch.Tensor:
         """The last layer's output before any squashing (used for the actor's output regulariser)."""
+        n = self.num_agents
         for layer, (weight, bias) in enumerate(zip(self.weights, self.biases, strict=True)):
-            x = torch.einsum("...ni,nio->...no", x, weight) + bias
+            x = torch.einsum("...ni,nio->...no", x, weight.expand(n, -1, -1)) + bias.expand(n, -1)
             if layer < len(self.weights) - 1:
                 x = self.activation.apply(x)
         return x
@@ -71,16 +79,24 @@ class AgentMLPs(nn.Module):
 
     def agent_state_dict(self, agent: int) -> dict[str, torch.Tensor]:
         """Agent ``agent``'s network as an ``nn.Sequential(Linear, act, Linear, act, ...)`` state dict."""
+        if not 0 <= agent < self.num_agents:
+            raise IndexError(f"agent {agent} of {self.num_agents}")
+        stored = 0 if self.shared else agent
         state = {}
         for layer, (weight, bias) in enumerate(zip(self.weights, self.biases, strict=True)):
-            state[f"{2 * layer}.weight"] = weight[agent].detach().T.contiguous().clone()
-            state[f"{2 * layer}.bias"] = bias[agent].detach().clone()
+            state[f"{2 * layer}.weight"] = weight[stored].detach().T.contiguous().clone()
+            state[f"{2 * layer}.bias"] = bias[stored].detach().clone()
         return state
 
     def load_agent_state_dicts(self, states: list[dict[str, torch.Tensor]]) -> None:
-        """Inverse of :meth:`agent_state_dict` for every agent at once."""
+        """Inverse of :meth:`agent_state_dict` for every agent at once (a shared network takes the
+        first, which must then equal the others)."""
         if len(states) != self.num_agents:
             raise ValueError(f"expected {self.num_agents} agent state dicts, got {len(states)}")
+        if self.shared:
+            if any(not torch.equal(s[k], states[0][k]) for s in states[1:] for k in states[0]):
+                raise ValueError("a shared network needs identical agent state dicts")
+            states = states[:1]
         with torch.no_grad():
             for layer, (weight, bias) in enumerate(zip(self.weights, self.biases, strict=True)):
                 weight.copy_(torch.stack([s[f"{2 * layer}.weight"].T for s in states]))

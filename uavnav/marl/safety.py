@@ -27,6 +27,13 @@ separation's change does not come from the agent's own action:
   this share of the pair's predicted violation, the reciprocal split of ORCA (van den Berg et al.
   2011, "Reciprocal n-body collision avoidance"). With 1/2 two agents that both correct meet the
   pair's constraint together instead of each overshooting it; see docs/results-particle.md.
+- ``braking_decel`` b (> 0; 0 = off): both phases work on c + max(0, closing)^2 / (2 b) instead of
+  c, with the pair's closing speed from :func:`uavnav.contract.pair_states` (m/s and b in m/s^2 in
+  the fleet world, arena units/s and units/s^2 in the particle world): a control-barrier-style
+  constraint, the pair must be able to stop before the minimum separation if its closing speed
+  falls at b (both partners braking: up to twice what one vehicle's pitch limit gives). A separation
+  predicted a few steps ahead can still be satisfiable when braking is already too late for a pair
+  closing fast under a limited pitch; the braking distance makes that constraint active early.
 
 Phase 1 may also pair c_t with c_{t+k} under an action held for k steps (``horizon``).
 
@@ -66,6 +73,7 @@ class SafetyDataset(NamedTuple):
     actions: np.ndarray  # (M, N, 2)
     constraints: np.ndarray  # (M, N, N - 1)
     next_constraints: np.ndarray  # (M, N, N - 1)
+    next_obs: np.ndarray  # (M, N, obs_dim), where next_constraints were measured (for braking_decel)
 
 
 class SafetyLayer:
@@ -85,10 +93,14 @@ class SafetyLayer:
         seed: int,
         responsibility: float = 1.0,
         spec: ObsActionSpec | None = None,
+        braking_decel: float = 0.0,
     ) -> None:
-        """``spec`` (the world's observation spec) is needed by ``SafetyInputs.PAIR_STATE``."""
+        """``spec`` (the world's observation spec) is needed by ``SafetyInputs.PAIR_STATE`` and by
+        ``braking_decel`` > 0 (the closing speeds come from the pair states)."""
         if inputs is SafetyInputs.PAIR_STATE and spec is None:
             raise ValueError("SafetyInputs.PAIR_STATE needs the observation spec")
+        if braking_decel > 0.0 and spec is None:
+            raise ValueError(f"braking_decel={braking_decel} needs the observation spec (closing speeds)")
         self.spec = spec
         self.num_agents = num_agents
         self.obs_dim = obs_dim
@@ -106,6 +118,7 @@ class SafetyLayer:
         self.margin = margin
         self.slack_penalty = slack_penalty
         self.responsibility = responsibility
+        self.braking_decel = braking_decel
         self.num_constraints = num_agents - 1
         generator = torch.Generator().manual_seed(seed)
         if inputs is SafetyInputs.PAIR_STATE:
@@ -145,10 +158,21 @@ class SafetyLayer:
             predicted = predicted + self.partner_effect(g, actions)
         return predicted
 
+    def augment(self, obs: np.ndarray, constraints: np.ndarray) -> np.ndarray:
+        """The constraints (..., N, N-1) the layer works on: the world's, plus each pair's braking
+        distance max(0, closing)^2 / (2 braking_decel) when ``braking_decel`` > 0."""
+        if self.braking_decel == 0.0:
+            return constraints
+        assert self.spec is not None
+        closing = np.maximum(0.0, pair_states(obs, self.spec)[..., 1].astype(np.float64))
+        return (constraints + closing**2 / (2.0 * self.braking_decel)).astype(constraints.dtype)
+
     @torch.no_grad()
     def correct(self, obs: np.ndarray, constraints: np.ndarray, actions: np.ndarray) -> SafetyCorrection:
-        """The least-norm safe actions for observations (..., N, obs_dim), constraints (..., N, N-1)."""
+        """The least-norm safe actions for observations (..., N, obs_dim), the world's constraints
+        (..., N, N-1); with ``braking_decel`` they are augmented here, so callers pass them as measured."""
         lead = actions.shape[:-1]
+        constraints = self.augment(obs, constraints)
         g, drift = self.sensitivities(torch.as_tensor(obs, dtype=torch.float32))
         offset = drift
         if self.partner_actions:  # each agent corrects its own action, the partners' held as proposed
@@ -181,6 +205,7 @@ class SafetyLayer:
             "margin": self.margin,
             "slack_penalty": self.slack_penalty,
             "responsibility": self.responsibility,
+            "braking_decel": self.braking_decel,
             "spec": None if self.spec is None else self.spec.to_dict(),
             "model": self.model.state_dict(),
         }
@@ -200,6 +225,7 @@ class SafetyLayer:
             seed=0,
             responsibility=data.get("responsibility", 1.0),  # checkpoints made before the option: 1
             spec=None if data.get("spec") is None else ObsActionSpec.from_dict(data["spec"]),
+            braking_decel=data.get("braking_decel", 0.0),  # checkpoints made before the option: off
         )
         layer.model.load_state_dict(data["model"])
         return layer
@@ -229,7 +255,7 @@ def collect_random_walks(
             start_obs, start_constraints = obs, env.constraint_values()
             for _ in range(horizon):
                 obs = env.step(actions.astype(np.float32)).obs
-            rows.append((start_obs, actions, start_constraints, env.constraint_values()))
+            rows.append((start_obs, actions, start_constraints, env.constraint_values(), obs))
             actions = np.clip(actions + step * rng.standard_normal(shape), -1.0, 1.0)
     return SafetyDataset(*(np.concatenate(column).astype(np.float32) for column in zip(*rows, strict=True)))
 
@@ -237,10 +263,17 @@ def collect_random_walks(
 def fit_safety_layer(
     layer: SafetyLayer, data: SafetyDataset, updates: int, batch_size: int, lr: float, seed: int
 ) -> float:
-    """Algorithm 1 lines 9-16: minimise ||c_next - (c + h + g^T a)||^2; returns the final-epoch MSE."""
+    """Algorithm 1 lines 9-16: minimise ||c_next - (c + h + g^T a)||^2, c and c_next as augmented by
+    :meth:`SafetyLayer.augment`; returns the final-epoch MSE."""
     rng = np.random.default_rng(seed)
     optimizer = torch.optim.Adam(layer.model.parameters(), lr=lr)
-    tensors = [torch.as_tensor(column) for column in data]
+    columns = (
+        data.obs,
+        data.actions,
+        layer.augment(data.obs, data.constraints),
+        layer.augment(data.next_obs, data.next_constraints),
+    )
+    tensors = [torch.as_tensor(column) for column in columns]
     losses = []
     for _ in range(updates):
         rows = torch.as_tensor(rng.integers(0, len(data.obs), size=batch_size))

@@ -105,6 +105,7 @@ class Trainer:
                 activation=learner.activation,
                 grad_clip=learner.grad_clip,
                 action_penalty=learner.action_penalty,
+                shared_actor=learner.shared_actor,
             ),
             seed=config.seed,
         )
@@ -294,6 +295,7 @@ class Trainer:
             seed=self.config.seed + 1,
             responsibility=s.responsibility,
             spec=self.env.spec,
+            braking_decel=s.braking_decel,
         )
         data = collect_random_walks(
             self.env,
