@@ -50,6 +50,7 @@ def test_figures_from_two_runs(tmp_path: Path) -> None:
         timeout=300,
     )
     assert result.returncode == 0, result.stderr
+    assert "test run 2/2 (4 episodes)" in result.stderr  # progress while the evaluations run
     names = {p.name for p in out.iterdir()}
     for figure in (
         "fig6_1_mean_training_reward.png",

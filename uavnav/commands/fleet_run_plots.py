@@ -4,6 +4,7 @@ Kept apart from ``plot_cmd`` (the particle world's figures) so the CLI layer bui
 (which imports ``fdm``) and :mod:`uavnav.plots_fleet` only draws.
 """
 
+import sys
 from pathlib import Path
 
 import yaml
@@ -48,7 +49,9 @@ def plot_fleet_runs(
             continue
         model = load_model(str(run_dir / MODEL_FILE))
         env = make_env(config, 1)
-        for index in range(test_runs):
+        for index in range(test_runs):  # minutes for the fleet: say where it is
+            progress = f"test run {index + 1}/{test_runs} ({test_episodes} episodes)"
+            print(f"{run_dir.name}: {progress}", file=sys.stderr)
             labelled.append((label, evaluate(model, env, test_episodes, seed + 10_000 * index)))
         flight_label = label if label not in flights else f"{label} {run_dir.name}"
         flights[flight_label] = plots_fleet.fly_episode(model, env, seed)

@@ -1,6 +1,7 @@
 """``uavnav plot``: draw the thesis figures from run directories or flight logs"""
 
 import argparse
+import sys
 from pathlib import Path
 
 NAME = "plot"
@@ -110,6 +111,8 @@ def _plot_runs(run_dirs: list[Path], args: argparse.Namespace) -> list[Path]:
         model = load_model(str(run_dir / MODEL_FILE))
         env = make_env(config, min(100, args.test_episodes) if config.world is WorldKind.PARTICLE else 1)
         for index in range(args.test_runs):
+            progress = f"test run {index + 1}/{args.test_runs} ({args.test_episodes} episodes)"
+            print(f"{run_dir.name}: {progress}", file=sys.stderr)
             report = evaluate(
                 model, env, args.test_episodes, args.seed + 10_000 * index, keep_traces=index == 0
             )
