@@ -1,4 +1,5 @@
-"""The live fleet table: phase, distance to target, nearest neighbour, link quality per vehicle."""
+"""The live fleet table: phase, distance to target, nearest neighbour, link quality and round-trip
+time per vehicle."""
 
 import sys
 from typing import TextIO
@@ -13,7 +14,8 @@ def fleet_table(orchestrator: Orchestrator) -> str:
     pos = np.array([v.last_estimate.pos_ned if v.last_estimate else np.full(3, np.nan) for v in vehicles])
     lines = [
         f"t={orchestrator.clock.now():7.1f} s  ticks={orchestrator.ticks} late={orchestrator.late_ticks}",
-        f"{'vehicle':<10} {'phase':<16} {'to target m':>11} {'nearest m':>10} {'alt m':>6} {'link':>5}",
+        f"{'vehicle':<10} {'phase':<16} {'to target m':>11} {'nearest m':>10} {'alt m':>6} {'link':>5} "
+        f"{'rtt ms':>6}",
     ]
     for i, vehicle in enumerate(vehicles):
         distance = np.linalg.norm(pos[i, :2] - vehicle.target_ned[:2])
@@ -21,9 +23,11 @@ def fleet_table(orchestrator: Orchestrator) -> str:
         nearest = np.nanmin(np.linalg.norm(others - pos[i], axis=1)) if len(others) else np.nan
         quality = vehicle.link.counters.quality
         link = f"{quality:5.0%}" if np.isfinite(quality) else "  n/a"
+        rtt_s = vehicle.link.rtt_s
+        rtt = f"{rtt_s * 1000:6.0f}" if np.isfinite(rtt_s) else "   n/a"
         lines.append(
             f"{vehicle.name:<10} {vehicle.phase.value:<16} {distance:11.2f} {nearest:10.2f} "
-            f"{-pos[i, 2]:6.2f} {link}"
+            f"{-pos[i, 2]:6.2f} {link} {rtt}"
         )
     return "\n".join(lines)
 

@@ -12,6 +12,7 @@ import contextlib
 import dataclasses
 import math
 import os
+import statistics
 import threading
 import time
 from collections.abc import Callable, Iterable, Iterator
@@ -138,6 +139,51 @@ class AckWaiter:
         self.results: collections.deque[tuple[int, int]] = collections.deque()
 
 
+class RoundTripTimer:
+    """The link's round-trip time from MAVLink TIMESYNC (timesync protocol v2): a request carries
+    ``tc1 = 0`` and ``ts1`` = our monotonic nanoseconds; the vehicle answers with its own time in
+    ``tc1`` (never 0) and our ``ts1`` mirrored, so ``now - ts1`` is one round trip.
+
+    Only replies to a request still pending count, each once (a duplicated frame is not a second
+    sample); a round trip below 0 or above ``MAX_S`` is a broken clock or a stale echo and is dropped.
+    The estimate is the median of the last samples, so one frame held up in a queue does not move it.
+    Thread-safe: requests go out on the heartbeat thread, replies arrive on the receive thread.
+    """
+
+    MAX_S = 5.0
+
+    def __init__(self, samples: int = 10, pending: int = 8) -> None:
+        self._pending: collections.deque[int] = collections.deque(maxlen=pending)
+        self._samples: collections.deque[float] = collections.deque(maxlen=samples)
+        self._lock = threading.Lock()
+
+    def request(self, now_ns: int) -> int:
+        """Remember a request sent at ``now_ns`` (before it is sent); its ``ts1``."""
+        with self._lock:
+            self._pending.append(now_ns)
+        return now_ns
+
+    def reply(self, tc1: int, ts1: int, now_ns: int) -> bool:
+        """Take one TIMESYNC from the vehicle; True when it gave a round-trip sample."""
+        if tc1 == 0:  # the vehicle's own request, not an answer to ours
+            return False
+        with self._lock:
+            if ts1 not in self._pending:
+                return False
+            self._pending.remove(ts1)
+            rtt_s = (now_ns - ts1) / 1e9
+            if not 0.0 <= rtt_s <= self.MAX_S:
+                return False
+            self._samples.append(rtt_s)
+            return True
+
+    @property
+    def seconds(self) -> float:
+        """Median round trip of the recent samples, wall seconds (NaN before the first)."""
+        with self._lock:
+            return statistics.median(self._samples) if self._samples else math.nan
+
+
 class TelemetryLink:
     """The receive side every link backend shares: the latest message of each type, subscribers,
     COMMAND_ACK waiters, sequence-gap counting, the tlog, and what the vehicle logic reads from
@@ -160,6 +206,12 @@ class TelemetryLink:
         self._last_seq: int | None = None
         self._heartbeat_seen = threading.Event()
         self._last_frame_at: float | None = None
+
+    @property
+    def rtt_s(self) -> float:
+        """Round-trip time to the vehicle in mission seconds, NaN when the backend does not
+        measure it (the MAVSDK link sends no TIMESYNC)."""
+        return math.nan
 
     def subscribe(self, message_type: str, callback: Subscriber) -> None:
         """Call ``callback(msg)`` on the receive thread for every ``message_type`` from the vehicle."""
@@ -283,6 +335,8 @@ class MavlinkLink(TelemetryLink):
         self._send_lock = threading.Lock()
         self._stop = threading.Event()
         self._threads: list[threading.Thread] = []
+        self._round_trip = RoundTripTimer()
+        self.subscribe("TIMESYNC", self._on_timesync)
 
     # -- lifecycle ---------------------------------------------------------------------------------
 
@@ -345,6 +399,15 @@ class MavlinkLink(TelemetryLink):
             except Exception:
                 self.counters.subscriber_errors += 1
 
+    def _on_timesync(self, msg: Message) -> None:
+        self._round_trip.reply(int(msg.tc1), int(msg.ts1), time.monotonic_ns())
+
+    @property
+    def rtt_s(self) -> float:
+        """Median TIMESYNC round trip in mission seconds (the wall round trip times the speedup:
+        how much vehicle time passes between a state leaving the vehicle and a reply arriving)."""
+        return self._round_trip.seconds * self.clock.speedup
+
     # -- sending -----------------------------------------------------------------------------------
 
     def send(self, msg: Message) -> None:
@@ -366,12 +429,14 @@ class MavlinkLink(TelemetryLink):
         return self._conn.mav
 
     def _heartbeat_loop(self) -> None:
+        """The GCS HEARTBEAT and a TIMESYNC request (for :attr:`rtt_s`), once a mission second."""
         while not self._stop.is_set():
             self.send(
                 self.mav.heartbeat_encode(
                     mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE
                 )
             )
+            self.send(self.mav.timesync_encode(0, self._round_trip.request(time.monotonic_ns())))
             self.clock.wait(self._stop, 1.0)
 
     @contextlib.contextmanager

@@ -34,6 +34,20 @@ from uavnav.contract import (
 
 CRUISE_TOLERANCE_M = 0.15
 UNSEEN_OBSTACLE_DISTANCE_M = 50.0
+MAX_LATENCY_LEAD_S = 0.5  # a stalled link must not throw a vehicle metres ahead on a straight line
+
+
+def lead_positions(pos_ned: np.ndarray, vel_ned: np.ndarray, rtt_s: np.ndarray) -> np.ndarray:
+    """Positions (N, 3) moved ahead along their velocities by each link's round trip ``rtt_s`` (N,).
+
+    An estimate reaches the GCS about half a round trip after the state it describes, and the
+    setpoint made from it acts about half a round trip later still: the policy should see where each
+    vehicle will be when its command lands. The lead is capped at :data:`MAX_LATENCY_LEAD_S` and is
+    zero for a link whose round trip is unknown (NaN) or negative.
+    """
+    rtt = np.asarray(rtt_s, dtype=np.float64)
+    lead = np.where(np.isfinite(rtt), np.clip(rtt, 0.0, MAX_LATENCY_LEAD_S), 0.0)
+    return pos_ned + vel_ned * lead[:, None]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -212,7 +226,10 @@ class Orchestrator:
         self._advance_phases(now, pos)
         flying = [i for i, v in enumerate(self.vehicles) if v.phase is Phase.FLYING]
         if flying:
-            actions, intervened = self._actions(pos, vel, rates, euler, flying)
+            policy_pos = pos
+            if self.mission.latency_compensation:
+                policy_pos = lead_positions(pos, vel, np.array([v.link.rtt_s for v in self.vehicles]))
+            actions, intervened = self._actions(policy_pos, vel, rates, euler, flying)
             policy_sp = fleet_actions_to_setpoints(actions, -pos[:, 2], self.params)
             for i in flying:
                 setpoints[i] = (
@@ -277,7 +294,10 @@ class Orchestrator:
     def _actions(
         self, pos: np.ndarray, vel: np.ndarray, rates: np.ndarray, euler: np.ndarray, flying: list[int]
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Policy -> safety layer at the policy's rate; the last actions held on the ticks between."""
+        """Policy -> safety layer at the policy's rate; the last actions held on the ticks between.
+
+        ``pos`` is what the policy should see (led for latency by :func:`lead_positions`), not
+        necessarily the raw estimate the monitor and the log use."""
         n = len(self.vehicles)
         if self._held_actions is not None and self._ticks_since_action < self.ticks_per_action:
             self._ticks_since_action += 1

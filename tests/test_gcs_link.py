@@ -1,8 +1,11 @@
-"""The GCS link against small fake vehicles on loopback UDP: heartbeat, ACK/retry, streams, tlog."""
+"""The GCS link against small fake vehicles on loopback UDP: heartbeat, ACK/retry, streams, tlog,
+TIMESYNC round trips."""
 
+import math
 import socket
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -17,9 +20,13 @@ def free_udp_port() -> int:
         return sock.getsockname()[1]
 
 
+TimesyncAnswer = Callable[[int], list[tuple[float, int, int]]]
+
+
 class FakeVehicle:
     """A vehicle that heartbeats, drops the first ``drop_first`` commands, and answers the rest
-    with ``result`` (SET_MESSAGE_INTERVAL with ``interval_result``)."""
+    with ``result`` (SET_MESSAGE_INTERVAL with ``interval_result``). A TIMESYNC request's ``ts1``
+    goes to ``timesync``, which returns the replies to send as (delay s, tc1, ts1)."""
 
     def __init__(
         self,
@@ -29,6 +36,7 @@ class FakeVehicle:
         drop_first: int = 0,
         result: int = mavlink.MAV_RESULT_ACCEPTED,
         interval_result: int = mavlink.MAV_RESULT_ACCEPTED,
+        timesync: TimesyncAnswer | None = None,
     ) -> None:
         self.conn = mavutil.mavlink_connection(
             f"udpout:127.0.0.1:{port}", source_system=system_id, source_component=1
@@ -39,6 +47,9 @@ class FakeVehicle:
         self.commands: list[tuple[int, int]] = []  # (command, confirmation)
         self.data_streams: list[int] = []
         self.heartbeats_from_gcs = 0
+        self.timesync = timesync
+        self.timesync_requests = 0
+        self._replies: list[tuple[float, int, int]] = []  # (due, tc1, ts1)
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
         self._thread.start()
@@ -51,11 +62,18 @@ class FakeVehicle:
                     mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, 0, 0, 3
                 )
                 next_heartbeat = time.monotonic() + 0.1
-            msg = self.conn.recv_match(blocking=True, timeout=0.02)
+            self._send_due_replies()
+            wait = min([0.02] + [due - time.monotonic() for due, _, _ in self._replies])
+            msg = self.conn.recv_match(blocking=True, timeout=max(wait, 0.001))
             if msg is None:
                 continue
             kind = msg.get_type()
-            if kind == "HEARTBEAT":
+            if kind == "TIMESYNC" and msg.tc1 == 0:
+                self.timesync_requests += 1
+                if self.timesync is not None:
+                    now = time.monotonic()
+                    self._replies += [(now + d, tc1, ts1) for d, tc1, ts1 in self.timesync(msg.ts1)]
+            elif kind == "HEARTBEAT":
                 self.heartbeats_from_gcs += 1
             elif kind == "REQUEST_DATA_STREAM":
                 self.data_streams.append(msg.req_stream_id)
@@ -66,6 +84,12 @@ class FakeVehicle:
                 is_interval = msg.command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL
                 result = self.interval_result if is_interval else self.result
                 self.conn.mav.command_ack_send(msg.command, result)
+
+    def _send_due_replies(self) -> None:
+        now = time.monotonic()
+        for reply in [r for r in self._replies if r[0] <= now]:
+            self._replies.remove(reply)
+            self.conn.mav.timesync_send(reply[1], reply[2])
 
     def close(self) -> None:
         self._stop.set()
@@ -78,12 +102,12 @@ def port() -> int:
     return free_udp_port()
 
 
-def open_link(port: int, tmp_path: Path, retries: int = 3) -> MavlinkLink:
+def open_link(port: int, tmp_path: Path, retries: int = 3, speedup: float = 1.0) -> MavlinkLink:
     link = MavlinkLink(
         "uav1",
         f"udpin:127.0.0.1:{port}",
         1,
-        MissionClock(1.0),
+        MissionClock(speedup),
         tlog_path=tmp_path / "uav1.tlog",
         ack_timeout_s=0.3,
         retries=retries,
@@ -205,3 +229,75 @@ def test_commands_get_through_a_lossy_delayed_link(port: int, tmp_path: Path) ->
         link.close()
         vehicle.close()
         proxy.close()
+
+
+def wait_for(condition: Callable[[], bool], timeout_s: float) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while not condition() and time.monotonic() < deadline:
+        time.sleep(0.01)
+    return condition()
+
+
+@pytest.mark.parametrize("speedup", [1.0, 2.0])
+def test_the_round_trip_is_measured_from_timesync_in_mission_seconds(
+    port: int, tmp_path: Path, speedup: float
+) -> None:
+    delay_s = 0.15  # the vehicle answers this long (wall) after the request arrives
+    vehicle = FakeVehicle(port, timesync=lambda ts1: [(delay_s, time.monotonic_ns(), ts1)])
+    link = open_link(port, tmp_path, speedup=speedup)
+    try:
+        assert math.isnan(link.rtt_s)  # nothing measured yet
+        link.wait_heartbeat(3.0)
+        assert wait_for(lambda: math.isfinite(link.rtt_s), 3.0)
+        wall_rtt = link.rtt_s / speedup
+        assert delay_s <= wall_rtt < delay_s + 0.1
+        assert vehicle.timesync_requests >= 1
+    finally:
+        link.close()
+        vehicle.close()
+
+
+def test_a_duplicated_timesync_reply_counts_once(port: int, tmp_path: Path) -> None:
+    answered: list[int] = []
+
+    def twice_then_silent(ts1: int) -> list[tuple[float, int, int]]:
+        answered.append(ts1)
+        return [(0.05, 7, ts1), (0.4, 7, ts1)] if len(answered) == 1 else []
+
+    vehicle = FakeVehicle(port, timesync=twice_then_silent)
+    link = open_link(port, tmp_path)
+    try:
+        link.wait_heartbeat(3.0)
+        assert wait_for(lambda: len(answered) >= 1, 3.0)
+        time.sleep(0.6)  # both replies to the first request are in
+        assert 0.05 <= link.rtt_s < 0.15  # the median of 0.05 and 0.4 would be 0.225
+    finally:
+        link.close()
+        vehicle.close()
+
+
+def test_bogus_and_unsolicited_timesync_replies_are_ignored(port: int, tmp_path: Path) -> None:
+    def bogus(ts1: int) -> list[tuple[float, int, int]]:
+        return [
+            (0.0, 0, ts1),  # tc1 == 0: a request, not an answer
+            (0.0, 7, ts1 + 1),  # not a ts1 we sent
+            (0.0, 7, 0),
+            (0.0, 7, -1),
+            (0.0, -(2**63), 2**63 - 1),
+            (0.0, 7, ts1 - 10**10),  # an echo ten seconds old
+            (0.0, 7, ts1 + 10**9),  # from the future
+        ]
+
+    vehicle = FakeVehicle(port, timesync=bogus)
+    link = open_link(port, tmp_path)
+    try:
+        link.wait_heartbeat(3.0)
+        assert wait_for(lambda: vehicle.timesync_requests >= 2, 3.0)
+        time.sleep(0.2)
+        assert math.isnan(link.rtt_s)
+        assert link.counters.subscriber_errors == 0
+        assert link.latest("TIMESYNC") is not None  # they did arrive
+        assert link.age_s("HEARTBEAT") < 0.5  # and the receive thread lives on
+    finally:
+        link.close()
+        vehicle.close()
