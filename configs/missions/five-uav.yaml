@@ -1,8 +1,8 @@
 # Five quadcopters from a line in the south to a spread of targets in the north.
 origin: {lat: 47.397742, lon: 8.545594, alt: 488.0}
 cruise_alt_m: 1.0
-policy: fleet-n5-scripted  # "auto" flies the shipped fleet-n5-safe-maddpg, which is still below its bar
-                           # (docs/results-fleet.md); the scripted heading controller is the safe default
+policy: fleet-n5-scripted  # "auto" flies the shipped fleet-n5-safe-maddpg; through the GCS on a clean link a
+                           # vehicle left the fence (docs/results-fleet.md); the scripted controller is the default
 control_hz: 10
 reach_radius_m: 0.3
 min_separation_m: 0.5

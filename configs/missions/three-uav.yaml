@@ -3,7 +3,7 @@
 origin: {lat: 47.397742, lon: 8.545594, alt: 488.0}
 cruise_alt_m: 1.0
 policy: fleet-n3-scripted  # "auto" flies the shipped fleet-n3-safe-maddpg: it completes on clean links but not
-                           # yet through lossy ones (docs/results-fleet.md); the scripted controller is the default
+                           # yet through lossy ones on PX4 (docs/results-fleet.md); the scripted controller is the default
 control_hz: 10
 reach_radius_m: 0.3
 min_separation_m: 0.5

@@ -5,8 +5,11 @@
 # Adam at 1e-3 and batch 512 (the particle preset's, not Table 5.3's 0.01 / 1024), one update per
 # 4 environment steps, 4000 episodes of which the noise anneals over the first 700 (success rose
 # only in the noise-free episodes). The safety layer reads each pair's state (pair_state), models
-# both partners' actions and predicts 3 steps (0.6 s) ahead with a 0.3 margin (with the scripted
-# controller a 0.2 margin cut collisions from 174 to 15 per 1000 episodes). No demonstrations: warm
+# both partners' actions, and constrains the separation less the pair's braking distance at
+# 2 m/s^2 (braking_decel) 2 steps (0.4 s) ahead with a 0.2 margin: with the scripted controller
+# (174 collisions per 1000 episodes alone) two fits of this layer let 0 and 8 through over 500
+# episodes at 0.98 and 0.966 success, two fits of the plain separation 3 steps ahead 10 and 34 at
+# 0.912 and 0.942 (docs/results-fleet.md). No demonstrations: warm
 # starts from the scripted controller (exploration.demonstration_episodes / imitation_updates) did
 # worse here. See docs/results-fleet.md.
 algorithm: safe-maddpg
@@ -45,10 +48,11 @@ safety:
   random_walk_episodes: 200
   updates: 2000
   batch_size: 512
-  horizon_steps: 3
+  horizon_steps: 2
   inputs: pair_state
   learn_drift: true
   partner_actions: true
-  margin: 0.3
+  margin: 0.2
+  braking_decel: 2.0
 log_interval_episodes: 50
 checkpoint_interval_episodes: 200

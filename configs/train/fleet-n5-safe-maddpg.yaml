@@ -1,25 +1,25 @@
-# Safe-MADDPG in the 3D JSBSim fleet world, N = 5 (issue 6), with the settings of fleet-n3-safe-maddpg. Started from the Webots column of
-# thesis Table 5.4 (2000 exploration episodes, initial noise 0.3 -> 0.0) and tuned: 5 Hz policy
-# rate, 60-step (12 s) episodes after the ascent, a 0.5 m reach radius (5 % of the arena, as in
-# 2D), the shaped reward with a hover bonus, Adam at 1e-3 and batch 512 (the particle preset's,
-# not Table 5.3's 0.01 / 1024), one update per 4 environment steps, 800 episodes (what the
-# deadline left on this shared machine). No demonstrations: warm starts from the scripted controller
-# (exploration.demonstration_episodes / imitation_updates) did worse here; docs/results-fleet.md.
-# See docs/results-fleet.md.
+# Safe-MADDPG in the 3D JSBSim fleet world, N = 5 (issue 6), with the settings of
+# fleet-n3-safe-maddpg (see that config for how they were reached), one actor shared by the five
+# agents (learner.shared_actor; with five separate actors the same settings had no successful
+# training episode by episode 1600) and 6000 episodes, of which the noise anneals over the first
+# 700. The shipped model's run was started at 3000 episodes and continued to 6000 with
+# `uavnav train --resume` (the run's config raised to 6000; resuming gives the run a single
+# `uavnav train` of this config would). See docs/results-fleet.md.
 algorithm: safe-maddpg
 world: fleet
 env:
   num_agents: 5
   control_hz: 5.0
-  episode_length: 60
+  episode_length: 70
   reach_radius_m: 0.5
   safety_margin_m: 0.4
   reward: shaped
   progress_weight: 5.0
   heading_weight: 0.2
   distance_weight: 0.3
-  reach_bonus: 3.0
+  reach_bonus: 5.0
   collision_penalty: 10.0
+  max_pitch_rad: 0.2
 seed: 1
 learner:
   actor_lr: 0.001
@@ -32,18 +32,20 @@ learner:
   buffer_size: 300000
   steps_per_update: 4
   warmup_transitions: 2048
+  shared_actor: true
 exploration:
-  episodes: 800
-  exploration_episodes: 650
+  episodes: 6000
+  exploration_episodes: 700
   init_noise_scale: 0.3
   final_noise_scale: 0.0
 safety:
   random_walk_episodes: 200
   updates: 2000
   batch_size: 512
-  horizon_steps: 2
-  inputs: all_observations
+  horizon_steps: 3
+  inputs: pair_state
   learn_drift: true
-  margin: 0.05
+  partner_actions: true
+  margin: 0.3
 log_interval_episodes: 50
 checkpoint_interval_episodes: 200
