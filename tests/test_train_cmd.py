@@ -1,5 +1,6 @@
 """``uavnav train``: a smoke run through the CLI, config errors, shipped names, and exact resume."""
 
+import dataclasses
 import subprocess
 import sys
 from pathlib import Path
@@ -151,3 +152,28 @@ def test_an_out_that_cannot_be_a_directory_is_one_line(tmp_path: Path) -> None:
     assert result.returncode == 2
     assert len(result.stderr.strip().splitlines()) == 1 and "cannot create the directory" in result.stderr
     assert occupied.read_text(encoding="utf-8") == "keep me"
+
+
+def test_a_finished_run_extended_by_resume_matches_a_longer_run(tmp_path: Path) -> None:
+    """How fleet-n5-safe-maddpg was made: a run to 8 episodes, its config raised to 24, resumed,
+    equals one run of 24 (for Safe-MADDPG; PER's beta anneals over the total, so not for PER)."""
+    torch.set_num_threads(1)
+    config, _ = load_train_config(str(write_config(tmp_path, "safe-maddpg")))
+    short = dataclasses.replace(config, exploration=dataclasses.replace(config.exploration, episodes=8))
+
+    def factory(b: int) -> MultiAgentEnv:
+        return make_env(config, b)
+
+    whole = Trainer.start(config, factory, tmp_path / "whole", "tiny")
+    whole.run()
+    Trainer.start(short, factory, tmp_path / "extended", "tiny").run()
+    extended = Trainer.resume(config, factory, tmp_path / "extended")
+    extended.run()
+    rows_whole, rows_extended = read_metrics(tmp_path / "whole"), read_metrics(tmp_path / "extended")
+    assert [r["episodes"] for r in rows_extended] == [4, 8, 12, 16, 20, 24]
+    for a, b in zip(rows_whole, rows_extended, strict=True):
+        assert {k: v for k, v in a.items() if k != "wall_time_s"} == {
+            k: v for k, v in b.items() if k != "wall_time_s"
+        }
+    for a, b in zip(whole.maddpg.actor.parameters(), extended.maddpg.actor.parameters(), strict=True):
+        torch.testing.assert_close(a, b)
