@@ -67,6 +67,14 @@ def test_json_schema(checkpoint: Path) -> None:
     assert min(rates) >= report["success_rate"]  # an episode succeeds only when every agent reached
 
 
+def test_a_resume_state_is_refused_in_one_line_naming_the_model(checkpoint: Path) -> None:
+    resume = checkpoint.parent / "resume.pt"
+    result = uavnav("eval", "--checkpoint", str(resume), "--episodes", "1")
+    assert result.returncode == 2
+    assert len(result.stderr.strip().splitlines()) == 1, result.stderr
+    assert "resume state" in result.stderr and str(checkpoint) in result.stderr
+
+
 def test_table_output(checkpoint: Path) -> None:
     result = uavnav("eval", "--checkpoint", str(checkpoint), "--episodes", "5")
     assert result.returncode == 0, result.stderr

@@ -62,6 +62,11 @@ def load_checkpoint(path: Path) -> Checkpoint:
     if not isinstance(payload, dict) or payload.get("format") != CHECKPOINT_FORMAT:
         found = payload.get("format") if isinstance(payload, dict) else None
         raise UserError(f"{path}: checkpoint format {found!r}, expected {CHECKPOINT_FORMAT}")
+    if "maddpg" in payload and "algorithm" not in payload:  # a training run's resume.pt
+        raise UserError(
+            f"{path}: the resume state of a training run (for 'uavnav train --resume {path.parent}'), "
+            f"not a model; the run's model is {path.parent / 'model.pt'}"
+        )
     try:
         return Checkpoint(
             algorithm=payload["algorithm"],
