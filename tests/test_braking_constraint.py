@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 import torch
+from safety_layers import with_constant_output
 
 from uavnav.contract import FleetContractParams, fleet_observations, fleet_spec, separation_constraints
 from uavnav.envs.particle import ParticleEnv, ParticleWorldConfig
@@ -40,13 +41,7 @@ def pitch_layer(braking_decel: float) -> SafetyLayer:
         spec=SPEC,
         braking_decel=braking_decel,
     )
-    with torch.no_grad():
-        for w in layer.model.weights:
-            w.zero_()
-        for b in layer.model.biases:
-            b.zero_()
-        layer.model.biases[-1][:] = torch.tensor([0.3, 0.0, 0.0])
-    return layer
+    return with_constant_output(layer, torch.tensor([0.3, 0.0, 0.0]))
 
 
 def test_augmentation_is_the_braking_distance_of_a_closing_pair() -> None:

@@ -5,6 +5,7 @@ import pytest
 import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from safety_layers import with_constant_output
 
 from uavnav.envs.particle import ParticleEnv, ParticleWorldConfig
 from uavnav.errors import ConfigError
@@ -186,14 +187,7 @@ def _head_on_pair(responsibility: float) -> SafetyLayer:
         seed=0,
         responsibility=responsibility,
     )
-    with torch.no_grad():
-        for w in layer.model.weights:
-            w.zero_()
-        for b in layer.model.biases:
-            b.zero_()
-        layer.model.biases[-1][0] = torch.tensor([0.05, 0.0, 0.0])
-        layer.model.biases[-1][1] = torch.tensor([-0.05, 0.0, 0.0])
-    return layer
+    return with_constant_output(layer, torch.tensor([[0.05, 0.0, 0.0], [-0.05, 0.0, 0.0]]))
 
 
 def test_half_responsibility_splits_the_pair_correction_and_meets_it_together() -> None:

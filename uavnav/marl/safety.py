@@ -129,12 +129,17 @@ class SafetyLayer:
             outputs = self.num_constraints * (action_dim + 1)
         self.model = AgentMLPs(num_agents, in_dim, hidden, outputs, Activation.RELU, generator)
 
-    def sensitivities(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """g (..., N, N-1, action_dim) and drift h (..., N, N-1) (zeros unless ``learn_drift``)."""
+    def sensitivities(
+        self, obs: torch.Tensor, pairs: np.ndarray | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """g (..., N, N-1, action_dim) and drift h (..., N, N-1) (zeros unless ``learn_drift``);
+        ``pairs``: ``pair_states`` of ``obs`` if the caller already has them."""
         if self.inputs is SafetyInputs.PAIR_STATE:
             assert self.spec is not None
-            pairs = torch.as_tensor(pair_states(obs.numpy(), self.spec))  # (..., N, K, F)
-            out = self.model(pairs.transpose(-2, -3)).transpose(-2, -3)  # each k through agent i's net
+            if pairs is None:
+                pairs = pair_states(obs.numpy(), self.spec)  # (..., N, K, F)
+            pair_input = torch.as_tensor(pairs)
+            out = self.model(pair_input.transpose(-2, -3)).transpose(-2, -3)  # each k through agent i's net
         else:
             if self.inputs is SafetyInputs.ALL_OBSERVATIONS:
                 joint = obs.flatten(-2).unsqueeze(-2)
@@ -158,13 +163,18 @@ class SafetyLayer:
             predicted = predicted + self.partner_effect(g, actions)
         return predicted
 
-    def augment(self, obs: np.ndarray, constraints: np.ndarray) -> np.ndarray:
+    def augment(
+        self, obs: np.ndarray, constraints: np.ndarray, pairs: np.ndarray | None = None
+    ) -> np.ndarray:
         """The constraints (..., N, N-1) the layer works on: the world's, plus each pair's braking
-        distance max(0, closing)^2 / (2 braking_decel) when ``braking_decel`` > 0."""
+        distance max(0, closing)^2 / (2 braking_decel) when ``braking_decel`` > 0; ``pairs``:
+        ``pair_states`` of ``obs`` if the caller already has them."""
         if self.braking_decel == 0.0:
             return constraints
         assert self.spec is not None
-        closing = np.maximum(0.0, pair_states(obs, self.spec)[..., 1].astype(np.float64))
+        if pairs is None:
+            pairs = pair_states(obs, self.spec)
+        closing = np.maximum(0.0, pairs[..., 1].astype(np.float64))
         return (constraints + closing**2 / (2.0 * self.braking_decel)).astype(constraints.dtype)
 
     @torch.no_grad()
@@ -172,8 +182,11 @@ class SafetyLayer:
         """The least-norm safe actions for observations (..., N, obs_dim), the world's constraints
         (..., N, N-1); with ``braking_decel`` they are augmented here, so callers pass them as measured."""
         lead = actions.shape[:-1]
-        constraints = self.augment(obs, constraints)
-        g, drift = self.sensitivities(torch.as_tensor(obs, dtype=torch.float32))
+        obs32 = np.asarray(obs, dtype=np.float32)
+        reads_pairs = self.inputs is SafetyInputs.PAIR_STATE or self.braking_decel > 0.0
+        pairs = pair_states(obs32, self.spec) if reads_pairs and self.spec is not None else None  # once
+        constraints = self.augment(obs32, constraints, pairs)
+        g, drift = self.sensitivities(torch.as_tensor(obs32), pairs)
         offset = drift
         if self.partner_actions:  # each agent corrects its own action, the partners' held as proposed
             offset = offset + self.partner_effect(g, torch.as_tensor(actions, dtype=torch.float32))
