@@ -20,8 +20,21 @@ from typing import Any
 from gcs.clock import MissionClock
 from gcs.link import CommandError, LinkError, ModeLike, TelemetryLink, mavlink
 
-_MAX_YAW_LEAD_RAD = 0.5
+# An attitude controller turns a yaw error e at K * e (PX4's MC_YAW_P is 2.8 /s, the SITL's 2 /s), so
+# flying the contract's 1.5 rad/s takes a lead of 1.5 / K: 0.75 rad on the SITL. A lead capped at
+# 0.5 rad held the SITL vehicle to 0.86 rad/s, which made the scripted controller spiral out of the
+# fence near its target; 1 rad is enough for any yaw gain from 1.5 /s up.
+MAX_YAW_LEAD_RAD = 1.0
 _OFFBOARD_MODES = {"OFFBOARD"}
+
+
+def integrated_yaw_setpoint(
+    setpoint_rad: float, yaw_rad: float, yaw_rate_rad_s: float, elapsed_s: float
+) -> float:
+    """The absolute yaw setpoint that carries a yaw-rate demand: the previous setpoint advanced by
+    the demand, kept within ``MAX_YAW_LEAD_RAD`` of the vehicle's yaw so it cannot wind up."""
+    lead = math.remainder(setpoint_rad - yaw_rad, math.tau) + yaw_rate_rad_s * elapsed_s
+    return yaw_rad + max(-MAX_YAW_LEAD_RAD, min(MAX_YAW_LEAD_RAD, lead))
 
 
 class DirectMessage:
@@ -193,9 +206,10 @@ class MavsdkLink(TelemetryLink):
         if self._yaw_setpoint is None or self._last_setpoint_at is None:
             self._yaw_setpoint = yaw_rad
         else:
-            self._yaw_setpoint += yaw_rate_rad_s * (now - self._last_setpoint_at)
-            lead = math.remainder(self._yaw_setpoint - yaw_rad, math.tau)
-            self._yaw_setpoint = yaw_rad + max(-_MAX_YAW_LEAD_RAD, min(_MAX_YAW_LEAD_RAD, lead))
+            elapsed_s = now - self._last_setpoint_at
+            self._yaw_setpoint = integrated_yaw_setpoint(
+                self._yaw_setpoint, yaw_rad, yaw_rate_rad_s, elapsed_s
+            )
         self._last_setpoint_at = now
         setpoint = Attitude(
             math.degrees(roll_rad), math.degrees(pitch_rad), math.degrees(self._yaw_setpoint), float(thrust)
