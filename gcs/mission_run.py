@@ -124,6 +124,7 @@ def fly_mission(
             on_display=LiveTable(sys.stderr) if show_table else None,
             ticks_per_action=chosen.ticks_per_action,
             safety_distance_m=chosen.trained_safety_distance_m,
+            observe_previous_action=chosen.previous_action,
         )
         try:
             result = orchestrator.run()

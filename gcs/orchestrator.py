@@ -109,9 +109,12 @@ class Orchestrator:
         on_display: Callable[["Orchestrator"], None] | None = None,
         ticks_per_action: int = 1,
         safety_distance_m: float = 0.0,
+        observe_previous_action: bool = False,
     ) -> None:
         """The policy acts every ``ticks_per_action`` ticks (its trained rate), holding its actions
-        in between; the safety layer keeps ``max(safety_distance_m, mission.min_separation_m)``."""
+        in between; the safety layer keeps ``max(safety_distance_m, mission.min_separation_m)``.
+        A policy trained with ``observe_previous_action`` sees the actions it gave last (zero
+        before its first step, as after the training world's ascent)."""
         self.mission = mission
         self.vehicles = list(vehicles)
         self.policy = policy
@@ -123,6 +126,7 @@ class Orchestrator:
         self.period_s = 1.0 / mission.control_hz
         self.ticks_per_action = ticks_per_action
         self.safety_distance_m = max(safety_distance_m, mission.min_separation_m)
+        self.observe_previous_action = observe_previous_action
         self._held_actions: np.ndarray | None = None
         self._ticks_since_action = 0
         self.targets = mission.targets_ned()
@@ -302,7 +306,10 @@ class Orchestrator:
         if self._held_actions is not None and self._ticks_since_action < self.ticks_per_action:
             self._ticks_since_action += 1
             return self._held_actions, np.zeros(n, dtype=bool)
-        obs = fleet_observations(pos, vel, rates, euler[:, 2], self.targets, self.params)
+        previous = None
+        if self.observe_previous_action:
+            previous = np.zeros((n, 2)) if self._held_actions is None else self._held_actions
+        obs = fleet_observations(pos, vel, rates, euler[:, 2], self.targets, self.params, previous)
         actions = np.array(self.policy.act(obs), dtype=np.float64)
         intervened = np.zeros(n, dtype=bool)
         if self.safety is not None:

@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from gcs.mission import AUTO_POLICY, MissionConfig
-from uavnav.contract import FleetContractParams, check_spec, fleet_spec
+from uavnav.contract import FleetContractParams, check_spec, fleet_spec, observes_previous_action
 from uavnav.errors import UserError
 
 
@@ -31,6 +31,7 @@ class ChosenPolicy:
     params: FleetContractParams
     ticks_per_action: int = 1  # control ticks between two policy steps
     trained_safety_distance_m: float = 0.0  # the safety layer's trained separation (0: none)
+    previous_action: bool = False  # the policy observes the action it last gave
 
 
 def scripted_name(num_agents: int) -> str:
@@ -70,7 +71,8 @@ def choose_policy(mission: MissionConfig, source: str) -> ChosenPolicy:
     known = {f.name for f in dataclasses.fields(FleetContractParams)}
     trained = {k: v for k, v in model.spec.params.items() if k in known}
     params = FleetContractParams(**{**trained, "cruise_alt_m": mission.cruise_alt_m})
-    check_spec(model.spec, fleet_spec(n, params), f"{source}: policy {name}")
+    previous_action = observes_previous_action(model.spec)
+    check_spec(model.spec, fleet_spec(n, params, previous_action), f"{source}: policy {name}")
     trained_env = model.config.get("env", {}) if model.algorithm != "scripted" else {}
     return ChosenPolicy(
         name=name,
@@ -81,6 +83,7 @@ def choose_policy(mission: MissionConfig, source: str) -> ChosenPolicy:
         trained_safety_distance_m=float(
             trained_env.get("collision_distance_m", 0.0) + trained_env.get("safety_margin_m", 0.0)
         ),
+        previous_action=previous_action,
     )
 
 

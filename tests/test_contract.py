@@ -11,6 +11,7 @@ from uavnav.contract import (
     fleet_observations,
     fleet_spec,
     heading_error_rad,
+    observes_previous_action,
     others_relative,
     particle_observations,
     particle_spec,
@@ -48,6 +49,21 @@ def test_fleet_observation_layout() -> None:
     obs = fleet_observations(pos, np.zeros((3, 3)), np.zeros((3, 3)), np.zeros(3), pos + 1.0, params)
     assert obs.shape == (3, fleet_obs_dim(3)) == (3, fleet_spec(3, params).obs_dim)
     np.testing.assert_allclose(obs[0, 16:19], [0.2, 0.2, 0.0], rtol=1e-6)
+
+
+def test_the_previous_action_ends_the_fleet_observation_and_the_layout() -> None:
+    params = FleetContractParams()
+    pos = np.array([[0.0, 0.0, -1.0], [1.0, 1.0, -1.0]])
+    previous = np.array([[0.5, -0.25], [3.0, -1.0]])  # out of range: shown as the vehicle got it
+    obs = fleet_observations(pos, np.zeros((2, 3)), np.zeros((2, 3)), np.zeros(2), pos, params, previous)
+    spec = fleet_spec(2, params, previous_action=True)
+    assert obs.shape == (2, spec.obs_dim) == (2, fleet_obs_dim(2, previous_action=True)) == (2, 21)
+    np.testing.assert_allclose(obs[:, -2:], [[0.5, -0.25], [1.0, -1.0]])
+    plain = fleet_observations(pos, np.zeros((2, 3)), np.zeros((2, 3)), np.zeros(2), pos, params)
+    np.testing.assert_array_equal(obs[:, :-2], plain)
+    assert observes_previous_action(spec) and not observes_previous_action(fleet_spec(2, params))
+    with pytest.raises(UserError, match="observation layout"):
+        check_spec(spec, fleet_spec(2, params), "model.pt")
 
 
 def test_actions_map_to_forward_pitch_and_clockwise_yaw() -> None:

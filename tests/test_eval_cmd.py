@@ -158,3 +158,25 @@ def test_the_scripted_fleet_controller_is_built_for_the_worlds_pitch_limit(tmp_p
     )
     assert result.returncode == 0, result.stderr
     assert json.loads(result.stdout)["episodes"] == 1
+
+
+def test_an_action_delay_is_evaluated_in_the_fleet_world_and_refused_elsewhere(
+    tmp_path: Path, checkpoint: Path
+) -> None:
+    config = tmp_path / "fleet.yaml"
+    config.write_text(
+        "algorithm: maddpg\nworld: fleet\nenv: {num_agents: 2, control_hz: 5.0, episode_length: 8}\n"
+    )
+    common = ["eval", "--model", "fleet-n2-scripted", "--config", str(config), "--episodes", "1", "--json"]
+    prompt, late = (uavnav(*common, "--action-delay-steps", k) for k in ("0", "2"))
+    assert prompt.returncode == 0 and late.returncode == 0, prompt.stderr + late.stderr
+    prompt_report, late_report = json.loads(prompt.stdout), json.loads(late.stdout)
+    assert (prompt_report["action_delay_steps"], late_report["action_delay_steps"]) == (0, 2)
+    assert late_report["mean_episode_reward"] != prompt_report["mean_episode_reward"]
+
+    refused = uavnav("eval", "--checkpoint", str(checkpoint), "--action-delay-steps", "1")
+    assert refused.returncode == 2
+    assert (
+        refused.stderr.strip()
+        == "uavnav eval: error: --action-delay-steps: only the fleet world models link latency"
+    )

@@ -48,6 +48,41 @@ def test_step_returns_the_multi_agent_env_contract_and_ends_on_time() -> None:
         env.step(np.zeros((1, 3, 2)))
 
 
+def test_a_delayed_world_applies_each_action_late_and_shows_the_one_in_flight() -> None:
+    config = dataclasses.replace(SHORT, action_delay_steps=1, observe_previous_action=True)
+    env = _env(config)
+    obs = env.reset(seed=3)
+    assert env.action_delay_steps == 1
+    assert obs.shape == (1, 3, fleet_obs_dim(3, previous_action=True))
+    np.testing.assert_array_equal(obs[0, :, -2:], 0.0)  # nothing given yet
+    first = np.tile([[1.0, -0.5]], (1, 3, 1))
+    second = np.tile([[-0.5, 0.25]], (1, 3, 1))
+    result = env.step(first)
+    np.testing.assert_array_equal(env.setpoints.pitch_rad, 0.0)  # still the level start
+    np.testing.assert_array_equal(env.setpoints.yaw_rate_rad_s, 0.0)
+    np.testing.assert_allclose(result.obs[0, :, -2:], first[0])
+    result = env.step(second)
+    np.testing.assert_allclose(env.setpoints.pitch_rad, -config.max_pitch_rad)  # the first, one step late
+    np.testing.assert_allclose(env.setpoints.yaw_rate_rad_s, -0.5 * config.max_yaw_rate_rad_s)
+    np.testing.assert_allclose(result.obs[0, :, -2:], second[0])
+
+
+def test_the_delay_is_drawn_per_episode_and_no_delay_keeps_the_episodes() -> None:
+    jittered = _env(dataclasses.replace(SHORT, action_delay_jitter_steps=2))
+    delays = set()
+    for seed in range(12):
+        jittered.reset(seed)
+        delays.add(jittered.action_delay_steps)
+    assert delays == {0, 1, 2}
+
+    # the draw comes after the episode's others: spawns, targets and the fleet's seed stay the same
+    plain = _env()
+    plain.reset(5)
+    jittered.reset(5)
+    np.testing.assert_array_equal(plain.targets, jittered.targets)
+    np.testing.assert_array_equal(plain.state.pos_ned, jittered.state.pos_ned)
+
+
 def test_same_seed_same_episode() -> None:
     def run(seed: int) -> np.ndarray:
         env = _env()

@@ -1,5 +1,6 @@
 """Latency compensation: the TIMESYNC round-trip estimate, the lead of the policy's positions, its
-wiring into one control tick (policy and safety layer led, monitor raw) and the mission key."""
+wiring into one control tick (policy and safety layer led, monitor raw), the mission key, and the
+previous actions a policy trained for latency observes."""
 
 import math
 import types
@@ -14,7 +15,7 @@ from gcs.link import RoundTripTimer
 from gcs.mission import load_mission
 from gcs.orchestrator import MAX_LATENCY_LEAD_S, Orchestrator, lead_positions
 from gcs.vehicle import Phase
-from uavnav.contract import FleetContractParams
+from uavnav.contract import FleetContractParams, fleet_obs_dim
 from uavnav.errors import ConfigError
 
 MS = 1_000_000  # nanoseconds
@@ -152,6 +153,42 @@ def test_a_tick_leads_the_policy_and_safety_inputs_but_not_the_monitor(
     gap = float(np.linalg.norm(expected[1] - expected[0]))
     np.testing.assert_allclose(constraints, orchestrator.safety_distance_m - gap, atol=1e-9)
     np.testing.assert_allclose(orchestrator.min_separation, [2.0, 2.0])  # the raw estimates
+
+
+class SequencePolicy(RecordingPolicy):
+    """Gives 0.1 k, -0.1 k at its k-th step (k = 1, 2, ...) for every vehicle."""
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        super().act(obs)
+        k = len(self.obs)
+        return np.tile([0.1 * k, -0.1 * k], (obs.shape[0], 1))
+
+
+def test_a_policy_trained_for_latency_sees_the_actions_it_gave_last(tmp_path: Path) -> None:
+    mission = load_mission(write(tmp_path, MISSION + "latency_compensation: false\n"))
+    vehicles = [
+        flying_vehicle(0, [0.0, 0.0, -1.0], [0.0, 0.0, 0.0], 0.2),
+        flying_vehicle(1, [2.0, 0.0, -1.0], [0.0, 0.0, 0.0], 0.2),
+    ]
+    policy = SequencePolicy()
+    orchestrator = Orchestrator(
+        mission,
+        vehicles,
+        policy,
+        None,
+        FleetContractParams(),
+        MissionClock(1.0),
+        ticks_per_action=2,
+        observe_previous_action=True,
+    )
+    orchestrator.policy_started_s = 0.0
+    for k in range(5):  # the policy acts on ticks 0, 2 and 4 and holds its actions in between
+        orchestrator._tick(0.1 * (k + 1))
+    first, second, third = policy.obs
+    np.testing.assert_array_equal(first[:, -2:], 0.0)
+    np.testing.assert_allclose(second[:, -2:], [[0.1, -0.1]] * 2, rtol=1e-6)
+    np.testing.assert_allclose(third[:, -2:], [[0.2, -0.2]] * 2, rtol=1e-6)
+    assert first.shape == (2, fleet_obs_dim(2, previous_action=True))
 
 
 # -- the mission key -------------------------------------------------------------------------------

@@ -29,7 +29,7 @@ def two_vehicle_obs(yaw: tuple[float, float]) -> np.ndarray:
 def test_fleet_pair_state_by_hand() -> None:
     obs = two_vehicle_obs(yaw=(0.0, np.pi / 2))  # vehicle 0 faces north, vehicle 1 east
     state = pair_states(obs, fleet_spec(2, PARAMS))
-    assert state.shape == (2, 1, pair_state_dim("fleet"))
+    assert state.shape == (2, 1, pair_state_dim(fleet_spec(2, PARAMS)))
     own = state[0, 0]
     line = np.array([0.6, 0.8])  # from 0 towards 1, north/east
     relative_vel = np.array([-1.0, -2.0])
@@ -49,7 +49,7 @@ def test_particle_pair_state_matches_the_constraints_order() -> None:
     rng = np.random.default_rng(0)
     pos, vel, targets = (rng.uniform(-1, 1, (4, 2)) for _ in range(3))
     state = pair_states(particle_observations(pos, vel, targets), particle_spec(4))
-    assert state.shape == (4, 3, pair_state_dim("particle"))
+    assert state.shape == (4, 3, pair_state_dim(particle_spec(4)))
     for i in range(4):
         partners = [j for j in range(4) if j != i]
         np.testing.assert_allclose(state[i, :, 0], np.linalg.norm(pos[partners] - pos[i], axis=-1), rtol=1e-5)

@@ -14,7 +14,8 @@ Fleet world (3D), per vehicle i, positions scaled by the arena half-width, NED f
     own target minus own position (3), cos and sin of own yaw (2),
     cos and sin of the heading error to the target (2) -- the heading the agent steers by yaw --
     every other vehicle's position minus own position, in vehicle order (3 each)
-    -> 16 + 3 (N - 1) values.
+    -> 16 + 3 (N - 1) values; with ``previous_action`` (a world trained for link latency) the
+    action this vehicle was last given follows (2), since under latency it is still in flight.
 
 Fleet action a = [pitch, yaw] in [-1, 1]^2: ``a[0] = +1`` tilts nose down by ``max_pitch_rad`` (flies
 forward), ``a[1]`` commands a yaw rate of ``a[1] * max_yaw_rate_rad_s`` (positive turns clockwise seen
@@ -28,7 +29,8 @@ the order of the observation, the state of that one separation, read from the jo
     particle: line-of-sight unit vector (2), own velocity (2), the partner's velocity (2) -> 9;
     fleet: vertical offset and vertical relative speed, the line-of-sight unit vector in the own and
     in the partner's heading frame (forward, right; 2 + 2), own and partner's horizontal velocity
-    in their heading frames (2 + 2) -> 13.
+    in their heading frames (2 + 2) -> 13; with ``previous_action`` in the layout, the own and the
+    partner's previous actions follow (2 + 2) -> 17.
 Distances are in metres (arena units in the particle world), speeds per second. Pitch acts along
 the heading, so the heading frames are what makes a pitch's effect on the separation learnable.
 """
@@ -84,8 +86,11 @@ def particle_obs_dim(num_agents: int) -> int:
     return 6 + 2 * (num_agents - 1)
 
 
-def fleet_obs_dim(num_agents: int) -> int:
-    return 16 + 3 * (num_agents - 1)
+PREVIOUS_ACTION_FIELD = "previous_action:2"
+
+
+def fleet_obs_dim(num_agents: int, previous_action: bool = False) -> int:
+    return 16 + 3 * (num_agents - 1) + (2 if previous_action else 0)
 
 
 def particle_spec(num_agents: int) -> ObsActionSpec:
@@ -99,23 +104,29 @@ def particle_spec(num_agents: int) -> ObsActionSpec:
     )
 
 
-def fleet_spec(num_agents: int, params: FleetContractParams) -> ObsActionSpec:
+def fleet_spec(num_agents: int, params: FleetContractParams, previous_action: bool = False) -> ObsActionSpec:
+    layout = (
+        "pos_ned:3",
+        "vel_ned:3",
+        "rates_body:3",
+        "target_rel_ned:3",
+        "yaw_cos_sin:2",
+        "heading_error_cos_sin:2",
+        f"others_rel_ned:{3 * (num_agents - 1)}",
+    )
     return ObsActionSpec(
         world="fleet",
         num_agents=num_agents,
-        obs_dim=fleet_obs_dim(num_agents),
+        obs_dim=fleet_obs_dim(num_agents, previous_action),
         action_dim=2,
-        layout=(
-            "pos_ned:3",
-            "vel_ned:3",
-            "rates_body:3",
-            "target_rel_ned:3",
-            "yaw_cos_sin:2",
-            "heading_error_cos_sin:2",
-            f"others_rel_ned:{3 * (num_agents - 1)}",
-        ),
+        layout=(*layout, PREVIOUS_ACTION_FIELD) if previous_action else layout,
         params=dataclasses.asdict(params),
     )
+
+
+def observes_previous_action(spec: ObsActionSpec) -> bool:
+    """Whether a fleet policy's observation ends with the action it was last given."""
+    return PREVIOUS_ACTION_FIELD in spec.layout
 
 
 def check_spec(
@@ -181,27 +192,29 @@ def fleet_observations(
     yaw_rad: np.ndarray,
     targets_ned: np.ndarray,
     params: FleetContractParams,
+    previous_actions: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Observations (N, 16 + 3 (N - 1)) of N vehicles; arrays (N, 3) except ``yaw_rad`` (N,)."""
+    """Observations (N, obs_dim) of N vehicles; arrays (N, 3) except ``yaw_rad`` (N,) and
+    ``previous_actions`` (N, 2), given for a spec with ``previous_action``."""
     scale = params.arena_half_m
     error = heading_error_rad(pos_ned, yaw_rad, targets_ned)
     others = others_relative(pos_ned).reshape(pos_ned.shape[0], -1) / scale
-    return np.concatenate(
-        [
-            pos_ned / scale,
-            vel_ned / params.velocity_scale_m_s,
-            rates_body,
-            (targets_ned - pos_ned) / scale,
-            np.stack([np.cos(yaw_rad), np.sin(yaw_rad)], axis=-1),
-            np.stack([np.cos(error), np.sin(error)], axis=-1),
-            others,
-        ],
-        axis=-1,
-    ).astype(np.float32)
+    fields = [
+        pos_ned / scale,
+        vel_ned / params.velocity_scale_m_s,
+        rates_body,
+        (targets_ned - pos_ned) / scale,
+        np.stack([np.cos(yaw_rad), np.sin(yaw_rad)], axis=-1),
+        np.stack([np.cos(error), np.sin(error)], axis=-1),
+        others,
+    ]
+    if previous_actions is not None:
+        fields.append(np.clip(previous_actions, -1.0, 1.0))
+    return np.concatenate(fields, axis=-1).astype(np.float32)
 
 
-def pair_state_dim(world: World) -> int:
-    return 9 if world == "particle" else 13
+def pair_state_dim(spec: ObsActionSpec) -> int:
+    return (9 if spec.world == "particle" else 13) + (4 if observes_previous_action(spec) else 0)
 
 
 def pair_states(obs: np.ndarray, spec: ObsActionSpec) -> np.ndarray:
@@ -237,6 +250,10 @@ def pair_states(obs: np.ndarray, spec: ObsActionSpec) -> np.ndarray:
             _in_heading_frame(own_vel[..., :2], own_heading),
             _in_heading_frame(partner_vel[..., :2], partner_heading),
         ]
+        if observes_previous_action(spec):
+            previous = obs[..., -2:]
+            own_previous = np.broadcast_to(previous[..., :, None, :], line.shape)
+            features += [own_previous, previous[..., others, :]]
     return np.concatenate(features, axis=-1).astype(np.float32)
 
 

@@ -154,15 +154,6 @@ def scripted_model_for(env_spec: ObsActionSpec) -> LoadedModel:
     )
 
 
-def _fleet_spec(config: Any) -> ObsActionSpec:
-    from uavnav.contract import FleetContractParams, fleet_spec
-
-    params = getattr(config, "contract", None)
-    return fleet_spec(
-        config.num_agents, params if isinstance(params, FleetContractParams) else FleetContractParams()
-    )
-
-
 def list_models() -> list[ModelInfo]:
     """Every shipped model, sorted by name, with the config that made it."""
     infos = []

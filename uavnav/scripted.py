@@ -48,7 +48,7 @@ class ScriptedHeadingPolicy:
         vel = obs[..., 3:5] * self._vel_scale
         to_target = obs[..., 9:11] * self._arena
         heading = obs[..., 12:14]  # cos, sin of yaw
-        others = obs[..., 16:].reshape(*obs.shape[:-1], n - 1, 3)[..., :2] * self._arena
+        others = obs[..., 16 : 16 + 3 * (n - 1)].reshape(*obs.shape[:-1], n - 1, 3)[..., :2] * self._arena
 
         distance = np.linalg.norm(to_target, axis=-1, keepdims=True)
         speed = np.minimum(self.approach_gain_per_s * distance, self.max_approach_speed_m_s)

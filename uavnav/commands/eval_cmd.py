@@ -1,6 +1,7 @@
 """``uavnav eval``: evaluate a trained model or checkpoint over test episodes"""
 
 import argparse
+import dataclasses
 import json
 from pathlib import Path
 
@@ -40,6 +41,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="correct the actions with this model's safety layer instead of the model's own (e.g. the "
         "scripted fleet controller with a trained layer); it must be made for the same world and N",
     )
+    parser.add_argument(
+        "--action-delay-steps",
+        type=int,
+        metavar="K",
+        help="fleet world: apply every action K policy steps late, as a link's latency would "
+        "(default: the world's own setting, normally 0)",
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
 
 
@@ -75,6 +83,14 @@ def run(args: argparse.Namespace) -> int:
         env_config = world_config_from_mapping(
             world, stored.get("env", {}), source=f"{source} (stored config)"
         )
+    if args.action_delay_steps is not None:
+        if world is not WorldKind.FLEET:
+            raise UserError("--action-delay-steps: only the fleet world models link latency")
+        if args.action_delay_steps < 0:
+            raise UserError(f"--action-delay-steps: got {args.action_delay_steps}, expected an integer >= 0")
+        env_config = dataclasses.replace(
+            env_config, action_delay_steps=args.action_delay_steps, action_delay_jitter_steps=0
+        )
     worlds = min(args.worlds, args.episodes) if world is WorldKind.PARTICLE else 1
     env = make_world(world, env_config, worlds)
     if model.algorithm == "scripted" and env.spec.world == "fleet":
@@ -87,8 +103,9 @@ def run(args: argparse.Namespace) -> int:
         check_spec(donor.spec, env.spec, f"--safety-from {args.safety_from}", expected_by="the world")
         model = model._replace(name=f"{model.name}+safety:{donor.name}", safety=donor.safety)
     report = evaluate(model, env, args.episodes, args.seed)
+    delay = {} if args.action_delay_steps is None else {"action_delay_steps": args.action_delay_steps}
     if args.json:
-        print(json.dumps(report.to_json()))
+        print(json.dumps({**report.to_json(), **delay}))
         return 0
     time_to_target = (
         "n/a" if report.mean_time_to_target_s is None else f"{report.mean_time_to_target_s:.2f} s"
@@ -105,4 +122,6 @@ def run(args: argparse.Namespace) -> int:
     print(f"  infeasible per episode     {report.infeasible_per_episode:.2f}")
     print(f"  mean time to target        {time_to_target}")
     print(f"  reached, per agent         {' '.join(f'{r:.1%}' for r in report.agent_reach_rates)}")
+    if delay:
+        print(f"  actions applied late by    {args.action_delay_steps} policy steps")
     return 0

@@ -27,6 +27,7 @@ the reach radius, minus ``collision_penalty`` per other vehicle touched.
 """
 
 import dataclasses
+from collections import deque
 from typing import Literal
 
 import numpy as np
@@ -90,6 +91,13 @@ class FleetEnvConfig:
     wind_east_m_s: float = 0.0
     turbulence: Literal["none", "milspec"] = "none"
     turbulence_severity: int = setting(3, ge=1, le=7)
+    # link latency, as a ground station's policy meets it: each episode applies every action
+    # action_delay_steps + U{0, ..., action_delay_jitter_steps} policy steps late (level and no
+    # yaw until the first arrives); observe_previous_action shows each vehicle the action it was
+    # last given, the one still in flight
+    action_delay_steps: int = setting(0, ge=0)
+    action_delay_jitter_steps: int = setting(0, ge=0)
+    observe_previous_action: bool = False
 
     def __post_init__(self) -> None:
         if self.observations == "ekf" and not self.sensors:
@@ -141,7 +149,7 @@ class FleetEnv:
         self._config = config
         self._backend = backend
         self._params = config.contract
-        self._spec = fleet_spec(config.num_agents, self._params)
+        self._spec = fleet_spec(config.num_agents, self._params, config.observe_previous_action)
         n = config.num_agents
         self._targets = np.zeros((n, 3))
         self._state: FleetState | None = None
@@ -150,6 +158,8 @@ class FleetEnv:
         self._setpoints = AttitudeSetpoints(np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n))
         self._t = config.episode_length
         self._log: FlightLogWriter | None = None
+        self._previous_actions = np.zeros((n, 2))
+        self._in_flight: deque[np.ndarray] = deque()
 
     # -- MultiAgentEnv --------------------------------------------------------------------------
 
@@ -201,6 +211,11 @@ class FleetEnv:
     def steps_taken(self) -> int:
         return self._t
 
+    @property
+    def action_delay_steps(self) -> int:
+        """How many policy steps late this episode applies each action."""
+        return len(self._in_flight)
+
     def record_to(self, log: FlightLogWriter | None) -> None:
         """Write every policy step (and the state after each ascent) to ``log``; None stops."""
         self._log = log
@@ -218,6 +233,11 @@ class FleetEnv:
         self._targets[:, 2] = -cfg.cruise_alt_m
         yaw = rng.uniform(-np.pi, np.pi, size=n)
         backend_seed = int(rng.integers(2**31))
+        delay = cfg.action_delay_steps
+        if cfg.action_delay_jitter_steps:
+            delay += int(rng.integers(cfg.action_delay_jitter_steps + 1))
+        self._in_flight = deque(np.zeros((n, 2)) for _ in range(delay))
+        self._previous_actions = np.zeros((n, 2))
         self._state = self._backend.reset(spawn, yaw, backend_seed)
         self._ascend()
         state = self.state
@@ -235,7 +255,13 @@ class FleetEnv:
         if np.shape(actions) != (1, n, 2):
             raise ValueError(f"actions: shape {np.shape(actions)}, expected (1, {n}, 2)")
         state = self.state
-        self._setpoints = fleet_actions_to_setpoints(actions[0], -state.pos_ned[:, 2], self._params)
+        given = np.clip(np.asarray(actions[0], dtype=np.float64), -1.0, 1.0)
+        applied = given
+        if self._in_flight:
+            self._in_flight.append(given)
+            applied = self._in_flight.popleft()
+        self._previous_actions = given
+        self._setpoints = fleet_actions_to_setpoints(applied, -state.pos_ned[:, 2], self._params)
         self._state = state = self._backend.step(self._setpoints)
         self._t += 1
 
@@ -300,8 +326,15 @@ class FleetEnv:
     def _observations(self) -> np.ndarray:
         # a backend that estimates (gcs.estimated_fleet) reports truth plus what the GCS would see
         state = getattr(self.state, "estimate", self.state)
+        previous = self._previous_actions if self._config.observe_previous_action else None
         return fleet_observations(
-            state.pos_ned, state.vel_ned, state.rates_body, state.euler_rad[:, 2], self._targets, self._params
+            state.pos_ned,
+            state.vel_ned,
+            state.rates_body,
+            state.euler_rad[:, 2],
+            self._targets,
+            self._params,
+            previous,
         )
 
 

@@ -123,7 +123,7 @@ class SafetyLayer:
         generator = torch.Generator().manual_seed(seed)
         if inputs is SafetyInputs.PAIR_STATE:
             assert spec is not None
-            in_dim, outputs = pair_state_dim(spec.world), action_dim + 1
+            in_dim, outputs = pair_state_dim(spec), action_dim + 1
         else:
             in_dim = obs_dim if inputs is SafetyInputs.OWN_OBSERVATION else num_agents * obs_dim
             outputs = self.num_constraints * (action_dim + 1)
