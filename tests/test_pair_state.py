@@ -45,6 +45,19 @@ def test_fleet_pair_state_by_hand() -> None:
     np.testing.assert_allclose(state[1, 0, :2], own[:2], atol=1e-5)
 
 
+def test_a_latency_spec_adds_both_partners_previous_actions_to_the_pair_state() -> None:
+    pos = np.array([[0.0, 0.0, -1.0], [3.0, 4.0, -1.0], [0.0, 2.0, -1.0]])
+    previous = np.array([[0.1, -0.2], [0.3, 0.4], [-0.5, 0.6]])
+    zeros = np.zeros((3, 3))
+    obs = fleet_observations(pos, zeros, zeros, np.zeros(3), pos, PARAMS, previous)
+    spec, plain_spec = fleet_spec(3, PARAMS, previous_action=True), fleet_spec(3, PARAMS)
+    state = pair_states(obs, spec)
+    assert state.shape == (3, 2, pair_state_dim(spec)) == (3, 2, pair_state_dim(plain_spec) + 4)
+    np.testing.assert_array_equal(state[..., :13], pair_states(obs[:, :-2], plain_spec))
+    np.testing.assert_allclose(state[1, :, 13:15], [previous[1]] * 2, atol=1e-7)  # own
+    np.testing.assert_allclose(state[1, :, 15:17], previous[[0, 2]], atol=1e-7)  # partners, in order
+
+
 def test_particle_pair_state_matches_the_constraints_order() -> None:
     rng = np.random.default_rng(0)
     pos, vel, targets = (rng.uniform(-1, 1, (4, 2)) for _ in range(3))
