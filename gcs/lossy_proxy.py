@@ -206,3 +206,28 @@ class LossyProxy:
                 continue
             if self._keep():
                 line.put(data)
+
+
+class LossyLinks:
+    """A ``url_filter`` for :func:`gcs.mission_run.fly_mission` that puts every vehicle's link
+    behind its own :class:`LossyProxy` (seeded by the vehicle's index), and a context manager that
+    closes them. With no loss and no delay the links are left alone."""
+
+    def __init__(self, *, loss: float, delay_s: float) -> None:
+        self.loss = loss
+        self.delay_s = delay_s
+        self.proxies: list[LossyProxy] = []
+
+    def __call__(self, index: int, url: str) -> str:
+        if self.loss == 0 and self.delay_s == 0:
+            return url
+        proxy = LossyProxy(url, loss=self.loss, delay_s=self.delay_s, seed=index)
+        self.proxies.append(proxy)
+        return proxy.gcs_url
+
+    def __enter__(self) -> "LossyLinks":
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        for proxy in self.proxies:
+            proxy.close()

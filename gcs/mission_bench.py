@@ -14,7 +14,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from gcs.lossy_proxy import LossyProxy
+from gcs.lossy_proxy import LossyLinks
 from gcs.mission import Personality, SitlConfig, load_mission
 from gcs.mission_run import fly_mission
 
@@ -43,23 +43,9 @@ def main(argv: list[str] | None = None) -> int:
         sitl=sitl,
         vehicles=tuple(dataclasses.replace(v, connection="sitl") for v in mission.vehicles),
     )
-    proxies: list[LossyProxy] = []
-
-    def through_proxy(index: int, url: str) -> str:
-        if args.loss == 0 and args.delay_ms == 0:
-            return url
-        proxy = LossyProxy(url, loss=args.loss, delay_s=args.delay_ms / 1000 / args.speedup, seed=index)
-        proxies.append(proxy)
-        return proxy.gcs_url
-
     out = args.out or Path(tempfile.mkdtemp(prefix="gcs-bench-"))
-    try:
-        code, summary = fly_mission(
-            mission, str(args.mission), out, url_filter=through_proxy, show_table=False
-        )
-    finally:
-        for proxy in proxies:
-            proxy.close()
+    with LossyLinks(loss=args.loss, delay_s=args.delay_ms / 1000 / args.speedup) as links:
+        code, summary = fly_mission(mission, str(args.mission), out, url_filter=links, show_table=False)
     vehicles = summary["vehicles"]
     figures = {
         "mission": str(args.mission),

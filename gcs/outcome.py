@@ -18,19 +18,6 @@ class ExitCode(enum.IntEnum):
     INTERRUPTED = 130
 
 
-EXIT_CODE_HELP = """\
-exit codes:
-  0    every vehicle reached its target, no separation or geofence violation
-  2    bad mission file or flags (nothing flew)
-  3    a healthy vehicle did not reach its target within timeouts.reach_s
-  4    two vehicles came closer than min_separation_m
-  5    a vehicle left the geofence (it was landed)
-  6    a vehicle failed: never connected, refused a command, or lost its link
-  130  interrupted (Ctrl-C): every vehicle was told to land
-  when several kinds happen, the first of 4, 5, 6, 3 wins
-"""
-
-
 def mission_exit_code(
     *, separation_violation: bool, geofence_violation: bool, vehicle_failed: bool, all_reached: bool
 ) -> ExitCode:

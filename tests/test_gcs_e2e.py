@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from pymavlink import mavutil
 
-from gcs.lossy_proxy import LossyProxy
+from gcs.lossy_proxy import LossyLinks, LossyProxy
 from gcs.mission import LinkBackend, MissionConfig, Personality, SitlConfig, load_mission
 from gcs.mission_run import fly_mission
 from gcs.orchestrator import FlightTick
@@ -94,18 +94,10 @@ def test_lossy_delayed_links_still_complete_without_separation_violation(
     """20 % of frames dropped each way and 100 ms (vehicle time) added on every link; for PX4 the
     GCS closes the altitude loop itself, through that delay."""
     mission = on_free_ports(load_mission(THREE), personality, LOSSY_SPEEDUP)
-    proxies: list[LossyProxy] = []
-
-    def through_proxy(index: int, url: str) -> str:
-        proxy = LossyProxy(url, loss=0.2, delay_s=0.1 / LOSSY_SPEEDUP, seed=index)
-        proxies.append(proxy)
-        return proxy.gcs_url
-
-    try:
-        code, summary = fly_mission(mission, str(THREE), tmp_path, url_filter=through_proxy, show_table=False)
-    finally:
-        for proxy in proxies:
-            proxy.close()
+    with LossyLinks(loss=0.2, delay_s=0.1 / LOSSY_SPEEDUP) as links:
+        code, summary = fly_mission(mission, str(THREE), tmp_path, url_filter=links, show_table=False)
+    proxies = links.proxies
+    assert len(proxies) == 3
     assert all(p.dropped > 100 for p in proxies)
     assert not summary["separation_violation"]
     assert code is ExitCode.SUCCESS, summary

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from gcs.mission import EndAction, load_mission
-from gcs.outcome import EXIT_CODE_HELP
+from gcs.outcome import ExitCode
 from uavnav.commands.gcs_cmd import EPILOG
 from uavnav.errors import ConfigError
 
@@ -124,8 +124,9 @@ def test_a_run_directory_that_cannot_be_made_is_one_line_and_exit_2(tmp_path: Pa
     assert occupied.read_text(encoding="utf-8") == "not a directory"
 
 
-def test_help_documents_the_exit_codes() -> None:
-    assert EPILOG == EXIT_CODE_HELP
+def test_help_documents_every_exit_code() -> None:
+    listed = [int(line.split()[0]) for line in EPILOG.splitlines()[1:] if line.split()[0].isdigit()]
+    assert listed == [int(code) for code in ExitCode]
 
 
 def test_an_agent_count_with_no_fitting_model_is_refused(tmp_path: Path) -> None:

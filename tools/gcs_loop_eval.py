@@ -1,17 +1,20 @@
-"""The same fleet policy in-process and through the full GCS loop, on the same episodes (issue 6).
+"""The same fleet policy in-process and through the full GCS loop, on the same episodes (issues 6, 7).
 
 For each test episode the fleet world of the model's training config draws the spawn points and
 targets (seed S, S+1, ...; every heading north, because a mission's vehicles spawn facing north).
 The episode is flown twice:
 
 - in-process: ``uavnav.envs.fleet.FleetEnv`` on ``fdm.Fleet`` (truth observations), the policy and
-  its safety layer, for the world's episode length;
+  its safety layer, for the world's episode length, with no action delay (a world trained with a
+  random delay flies the reference episode without one);
 - through the GCS: a mission with those spawn points and targets, flown by ``uavnav gcs``'s code
   path (``gcs.mission_run.fly_mission``) on a local SITL fleet with its default sensor noise, the
   EKF's estimates as observations, MAVLink on loopback, at ``--control-hz`` (a multiple of the
   policy's rate), with the world's reach radius, ``reach_s`` equal to the episode's duration and
   a geofence ``--fence-margin`` metres beyond the arena (the world has none; a vehicle outside it is
-  landed, so the episode fails).
+  landed, so the episode fails); ``--personality`` picks the SITL's autopilot conventions, and
+  ``--loss``/``--delay-ms`` put every link behind a lossy, delayed loopback proxy
+  (``gcs.lossy_proxy``; the delay is one way, in vehicle time).
 
 An episode counts as a success when every vehicle came within the reach radius during the
 episode's duration (the GCS then holds it there; in-process the policy keeps flying, so the
@@ -19,9 +22,12 @@ world's own end-of-episode success is also printed). Prints per-episode lines an
 ``--json``, one object of figures.
 
     python tools/gcs_loop_eval.py --model fleet-n3-safe-maddpg --episodes 30 --speedup 2 [--json]
+        [--personality px4] [--loss 0.2 --delay-ms 100]
 """
 
 import argparse
+import collections
+import dataclasses
 import json
 import sys
 import tempfile
@@ -32,7 +38,8 @@ import numpy as np
 import torch
 import yaml
 
-from gcs.mission import load_mission
+from gcs.lossy_proxy import LossyLinks
+from gcs.mission import Personality, load_mission
 from gcs.mission_run import fly_mission
 from uavnav.commands.fleet_backends import make_inprocess_fleet
 from uavnav.envs.fleet import FleetEnv, FleetEnvConfig
@@ -124,6 +131,9 @@ def main(argv: list[str] | None = None) -> int:
         default=1.0,
         help="the missions' geofence: this many metres beyond the arena (the world has no fence)",
     )
+    parser.add_argument("--personality", choices=[p.value for p in Personality], default="ardupilot")
+    parser.add_argument("--loss", type=float, default=0.0, help="fraction of frames dropped, each way")
+    parser.add_argument("--delay-ms", type=float, default=0.0, help="extra one-way delay, vehicle time")
     parser.add_argument("--out", type=Path, default=None, help="where the GCS run directories go")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
@@ -132,6 +142,7 @@ def main(argv: list[str] | None = None) -> int:
     model = load_model(args.model)
     stored = model.config
     world = world_config_from_mapping(WorldKind.FLEET, stored["env"], source=f"{args.model} (stored config)")
+    world = dataclasses.replace(world, action_delay_steps=0, action_delay_jitter_steps=0)
     backend = NorthFacingSpawns(make_inprocess_fleet(world))
     env = FleetEnv(world, backend)
     out = args.out or Path(tempfile.mkdtemp(prefix="gcs-loop-eval-"))
@@ -145,9 +156,16 @@ def main(argv: list[str] | None = None) -> int:
             mission_text(args.model, world, spawn, env.targets[0], args.control_hz, args.fence_margin)
         )
         mission = load_mission(path)
-        code, summary = fly_mission(
-            mission, str(path), out / f"episode-{seed}", speedup=args.speedup, show_table=False
-        )
+        with LossyLinks(loss=args.loss, delay_s=args.delay_ms / 1000 / args.speedup) as links:
+            code, summary = fly_mission(
+                mission,
+                str(path),
+                out / f"episode-{seed}",
+                speedup=args.speedup,
+                personality=Personality(args.personality),
+                url_filter=links,
+                show_table=False,
+            )
         gcs = {
             "all_reached": all(v["reached"] for v in summary["vehicles"]),
             "exit_code": int(code),
@@ -165,7 +183,12 @@ def main(argv: list[str] | None = None) -> int:
         "speedup": args.speedup,
         "control_hz": args.control_hz,
         "fence_margin_m": args.fence_margin,
-        "gcs_exit_codes": sorted({r["gcs"]["exit_code"] for r in rows}),
+        "personality": args.personality,
+        "loss": args.loss,
+        "delay_ms": args.delay_ms,
+        "gcs_exit_code_counts": dict(
+            sorted(collections.Counter(str(r["gcs"]["exit_code"]) for r in rows).items())
+        ),
         "in_process_all_reached_rate": in_rate,
         "in_process_success_at_end_rate": float(np.mean([r["in_process"]["success_at_end"] for r in rows])),
         "in_process_collisions": int(sum(r["in_process"]["collisions"] for r in rows)),

@@ -15,7 +15,7 @@ example:
   uavnav gcs --mission configs/missions/three-uav.yaml --sitl --speedup 2
 """
 
-# kept in step with gcs.outcome.EXIT_CODE_HELP (a test checks), so --help needs no gcs import
+# the codes of gcs.outcome.ExitCode (a test checks), written here so --help needs no gcs import
 EPILOG = """\
 exit codes:
   0    every vehicle reached its target, no separation or geofence violation
