@@ -1,8 +1,10 @@
 """Which policy flies a mission, refused before anything flies if it does not fit.
 
-``policy: auto`` (the default) picks the shipped fleet model for the mission's agent count
-(preferring Safe-MADDPG). When none is shipped the mission is refused with a one-line error that
-names the scripted fallback; the GCS never silently flies a baseline in place of a trained model.
+``policy: auto`` (the default) picks the shipped fleet model for the mission's agent count,
+preferring Safe-MADDPG and, of those, one trained for link latency (its world applied actions
+late), since the GCS flies it over real links. When none is shipped the mission is refused with a
+one-line error that names the scripted fallback; the GCS never silently flies a baseline in place
+of a trained model.
 Any other value goes to :func:`uavnav.policy.load_model` (a shipped name, a checkpoint path, or the
 scripted heading controller ``fleet-n{N}-scripted``). The model's observation/action spec must match
 the mission (world, agent count, layout, cruise altitude), via :func:`uavnav.contract.check_spec`.
@@ -42,7 +44,7 @@ def _shipped_fleet_model(num_agents: int) -> str | None:
     from uavnav.policy import list_models
 
     candidates = [m for m in list_models() if m.world == "fleet" and m.num_agents == num_agents]
-    candidates.sort(key=lambda m: (m.algorithm != "safe-maddpg", m.name))
+    candidates.sort(key=lambda m: (m.algorithm != "safe-maddpg", m.max_action_delay_steps == 0, m.name))
     return candidates[0].name if candidates else None
 
 

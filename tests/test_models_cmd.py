@@ -27,7 +27,12 @@ def test_listing_names_every_shipped_model() -> None:
     assert [r["name"] for r in trained] == SHIPPED
     assert {r["name"] for r in rows if r["algorithm"] == "scripted"} >= {"fleet-n3-scripted"}
     for row in trained:
-        assert set(row) == {"name", "world", "num_agents", "algorithm", "config"}
+        assert set(row) == {"name", "world", "num_agents", "algorithm", "max_action_delay_steps", "config"}
+        stored_env = load_model(row["name"]).config["env"]
+        trained_delay = stored_env.get("action_delay_steps", 0) + stored_env.get(
+            "action_delay_jitter_steps", 0
+        )
+        assert row["max_action_delay_steps"] == trained_delay
         assert row["config"].startswith("configs/train/") and row["config"].endswith(".yaml")
         assert (Path(__file__).resolve().parents[1] / row["config"]).is_file()
         assert row["algorithm"] in row["name"] and f"n{row['num_agents']}" in row["name"]

@@ -90,6 +90,7 @@ class ModelInfo(NamedTuple):
     algorithm: str
     config: str  # the shipped training config that made it
     path: Path | None  # None for a scripted baseline: nothing was trained
+    max_action_delay_steps: int = 0  # the link latency it was trained for (fleet: env.action_delay_*)
 
 
 def shipped_model_path(name: str) -> Path:
@@ -159,6 +160,7 @@ def list_models() -> list[ModelInfo]:
     infos = []
     for path in sorted(_shipped_models_dir().glob("*.pt")):
         checkpoint = load_checkpoint(path)
+        env = checkpoint.config.get("env", {})
         infos.append(
             ModelInfo(
                 name=path.parent.name if path.stem == "model" else path.stem,
@@ -167,6 +169,8 @@ def list_models() -> list[ModelInfo]:
                 algorithm=checkpoint.algorithm,
                 config=str(checkpoint.info.get("config_name", "?")),
                 path=path,
+                max_action_delay_steps=int(env.get("action_delay_steps", 0))
+                + int(env.get("action_delay_jitter_steps", 0)),
             )
         )
     return infos

@@ -6,9 +6,11 @@ import json
 NAME = "models"
 SUMMARY = "list the shipped trained models"
 DESCRIPTION = """\
-List the trained models shipped with uavnav: name, world, number of agents, algorithm and the
-training config that made each (reproduce one with 'uavnav train --config CONFIG'), then the
-scripted heading baselines of the fleet world (fleet-nN-scripted, for any N; not trained).
+List the trained models shipped with uavnav: name, world, number of agents, algorithm, the link
+latency it was trained to tolerate (DELAY: actions applied up to that many policy steps late; '-'
+for none) and the training config that made each (reproduce one with 'uavnav train --config
+CONFIG'), then the scripted heading baselines of the fleet world (fleet-nN-scripted, for any N; not
+trained).
 Use a name with 'uavnav eval --model NAME' or in a mission file.
 """
 
@@ -28,6 +30,7 @@ def run(args: argparse.Namespace) -> int:
                 "world": m.world,
                 "num_agents": m.num_agents,
                 "algorithm": m.algorithm,
+                "max_action_delay_steps": m.max_action_delay_steps,
                 "config": m.config,
             }
             for m in models
@@ -35,7 +38,10 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(rows))
         return 0
     width = max(len(m.name) for m in models)
-    print(f"{'NAME':<{width}}  {'WORLD':<8}  {'N':>2}  {'ALGORITHM':<11}  CONFIG")
+    print(f"{'NAME':<{width}}  {'WORLD':<8}  {'N':>2}  {'ALGORITHM':<11}  {'DELAY':>5}  CONFIG")
     for m in models:
-        print(f"{m.name:<{width}}  {m.world:<8}  {m.num_agents:>2}  {m.algorithm:<11}  {m.config}")
+        delay = str(m.max_action_delay_steps) if m.max_action_delay_steps else "-"
+        print(
+            f"{m.name:<{width}}  {m.world:<8}  {m.num_agents:>2}  {m.algorithm:<11}  {delay:>5}  {m.config}"
+        )
     return 0
