@@ -24,7 +24,7 @@ def fleet_table(orchestrator: Orchestrator) -> str:
         quality = vehicle.link.counters.quality
         link = f"{quality:5.0%}" if np.isfinite(quality) else "  n/a"
         rtt_s = vehicle.link.rtt_s
-        rtt = f"{rtt_s * 1000:6.0f}" if np.isfinite(rtt_s) else "   n/a"
+        rtt = "   n/a" if not np.isfinite(rtt_s) else f"{rtt_s * 1000:6.{1 if rtt_s < 0.01 else 0}f}"
         lines.append(
             f"{vehicle.name:<10} {vehicle.phase.value:<16} {distance:11.2f} {nearest:10.2f} "
             f"{-pos[i, 2]:6.2f} {link} {rtt}"

@@ -243,11 +243,13 @@ def test_the_fleet_table_and_the_summary_show_the_round_trip() -> None:
     from gcs.outcome import ExitCode
     from gcs.run_record import vehicle_summary
 
-    vehicles = [shown_vehicle(0, 0.2034), shown_vehicle(1, math.nan)]
+    vehicles = [shown_vehicle(0, 0.2034), shown_vehicle(1, math.nan), shown_vehicle(2, 0.00034)]
     orchestrator = types.SimpleNamespace(vehicles=vehicles, clock=MissionClock(1.0), ticks=3, late_ticks=0)
     header, *rows = fleet_table(orchestrator).splitlines()[1:]
     assert header.split()[-2:] == ["rtt", "ms"]
     assert rows[0].split()[-1] == "203" and rows[1].split()[-1] == "n/a"
+    assert rows[2].split()[-1] == "0.3"  # loopback: a tenth of a millisecond, not "0"
+    vehicles.pop()
 
     result = MissionResult(ExitCode(0), False, False, np.array([1.0, 1.0]), 0, 3, 0, 0, 1.0, False)
     known, unknown = (vehicle_summary(v, result) for v in vehicles)
