@@ -15,6 +15,7 @@ import numpy as np
 from gcs.ekf import EkfNoise, PositionEkf, rotation_body_to_ned
 from gcs.geo import GeoOrigin
 from gcs.link import Message, TelemetryLink
+from gcs.pace import VehiclePace
 
 _STANDARD_PRESSURE_HPA = 1013.25
 _MAX_PREDICT_STEP_S = 0.25
@@ -52,6 +53,8 @@ class VehicleEstimator:
     """Owns one vehicle's EKF; fed on the link's receive thread, read by the control loop."""
 
     def __init__(self, link: TelemetryLink, origin: GeoOrigin, noise: EkfNoise | None = None) -> None:
+        self._clock = link.clock
+        self.pace = VehiclePace()  # the vehicle's IMU clock against mission time
         self._origin = origin
         self._noise = noise
         self._ekf = PositionEkf(noise)
@@ -136,6 +139,7 @@ class VehicleEstimator:
             self.malformed += 1
             return
         with self._lock:
+            self.pace.record(time_s, self._clock.now())
             if self._last_imu_s is not None:
                 dt = time_s - self._last_imu_s
                 if dt > 0.0:

@@ -75,6 +75,7 @@ def vehicle_summary(vehicle: Vehicle, result: MissionResult) -> dict[str, Any]:
     end_error = vehicle.target_error_at_end_m
     rmse = vehicle.estimator.horizontal_rmse_m()
     separation = float(result.min_separation_m[vehicle.index])
+    pace = vehicle.estimator.pace.ratio
     return {
         "name": vehicle.name,
         "system_id": vehicle.link.system_id,
@@ -91,6 +92,7 @@ def vehicle_summary(vehicle: Vehicle, result: MissionResult) -> dict[str, Any]:
         "link_quality": _finite_or_none(vehicle.link.counters.quality, 3),
         "link_rtt_ms": _finite_or_none(vehicle.link.rtt_s * 1000, 1),  # mission ms, TIMESYNC median
         "stream_fallbacks": vehicle.stream_fallbacks,
+        "vehicle_clock_pace": None if pace is None else round(pace, 3),  # gcs.pace
     }
 
 

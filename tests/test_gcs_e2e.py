@@ -68,6 +68,7 @@ def assert_mission_met_its_targets(summary: dict, mission: MissionConfig) -> Non
         assert vehicle["reached"], vehicle
         assert vehicle["distance_to_target_after_hover_m"] <= 0.5, vehicle
         assert vehicle["ekf_horizontal_rmse_m"] <= 0.3, vehicle
+        assert 0.5 < vehicle["vehicle_clock_pace"] <= 1.05, vehicle  # the SITL kept (about) its speedup
 
 
 @pytest.mark.parametrize("personality", [Personality.ARDUPILOT, Personality.PX4])

@@ -14,6 +14,7 @@ from gcs.estimator import VehicleEstimate
 from gcs.link import RoundTripTimer
 from gcs.mission import load_mission
 from gcs.orchestrator import MAX_LATENCY_LEAD_S, Orchestrator, lead_positions
+from gcs.pace import VehiclePace
 from gcs.vehicle import Phase
 from uavnav.contract import FleetContractParams, fleet_obs_dim
 from uavnav.errors import ConfigError
@@ -217,7 +218,7 @@ def test_a_latency_compensation_that_is_not_a_bool_is_refused_in_one_line(tmp_pa
 def shown_vehicle(index: int, rtt_s: float) -> types.SimpleNamespace:
     estimate = VehicleEstimate(True, np.array([0.0, index, -1.0]), np.zeros(3), *np.zeros((3, 3)))
     estimator = types.SimpleNamespace(
-        truth=lambda: None, horizontal_rmse_m=lambda: None, gps_rejected=0, scoring=False
+        truth=lambda: None, horizontal_rmse_m=lambda: None, gps_rejected=0, scoring=False, pace=VehiclePace()
     )
     counters = types.SimpleNamespace(quality=0.9)
     return types.SimpleNamespace(

@@ -1,6 +1,7 @@
 """``uavnav gcs``: fly a mission over MAVLink with the trained policy and the safety layer"""
 
 import argparse
+import sys
 from pathlib import Path
 
 NAME = "gcs"
@@ -58,6 +59,7 @@ def _interrupt_on_sigterm() -> None:
 def run(args: argparse.Namespace) -> int:
     from gcs.mission import Personality, load_mission
     from gcs.mission_run import default_run_dir, fly_mission
+    from gcs.pace import SLOW_PACE
     from uavnav.errors import UserError
 
     if args.speedup is not None and args.speedup <= 0:
@@ -74,6 +76,15 @@ def run(args: argparse.Namespace) -> int:
         personality=Personality(args.personality) if args.personality else None,
         show_table=not args.quiet,
     )
+    for vehicle in summary["vehicles"]:
+        pace = vehicle["vehicle_clock_pace"]
+        if pace is not None and pace < SLOW_PACE:
+            print(
+                f"uavnav gcs: warning: {vehicle['name']}'s clock ran at {pace:.2f} of mission time: the "
+                "vehicle fell behind (a SITL too slow for its speedup?); rates and delays were not what "
+                "the mission says, so fly it again at a lower --speedup",
+                file=sys.stderr,
+            )
     reached = sum(1 for v in summary["vehicles"] if v["reached"])
     print(
         f"{summary['exit_reason']}: {reached}/{len(summary['vehicles'])} vehicles reached their targets, "
