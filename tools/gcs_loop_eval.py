@@ -171,6 +171,10 @@ def main(argv: list[str] | None = None) -> int:
             "exit_code": int(code),
             "min_separation_m": summary["min_separation_m"],
             "late_tick_fraction": summary["late_tick_fraction"],
+            "min_vehicle_clock_pace": min(
+                (v["vehicle_clock_pace"] for v in summary["vehicles"] if v["vehicle_clock_pace"] is not None),
+                default=None,
+            ),
         }
         rows.append({"seed": seed, "in_process": in_process, "gcs": gcs})
         print(json.dumps(rows[-1]), file=sys.stderr, flush=True)
@@ -196,6 +200,14 @@ def main(argv: list[str] | None = None) -> int:
         "difference_points": round(100.0 * (gcs_rate - in_rate), 1),
         "gcs_min_separation_m": min(r["gcs"]["min_separation_m"] for r in rows),
         "gcs_max_late_tick_fraction": max(r["gcs"]["late_tick_fraction"] for r in rows),
+        "gcs_min_vehicle_clock_pace": min(
+            (
+                r["gcs"]["min_vehicle_clock_pace"]
+                for r in rows
+                if r["gcs"]["min_vehicle_clock_pace"] is not None
+            ),
+            default=None,
+        ),
         "run_directory": str(out),
     }
     if args.json:
