@@ -87,17 +87,20 @@ class LossyProxy:
         self._stop = threading.Event()
         self._threads: list[threading.Thread] = []
         self._lines: list[_DelayLine] = []
+        self._sockets: list[socket.socket] = []  # closed by close(), so the ports are free again
         self.dropped = 0
         self.passed = 0
         kind, host, port = vehicle_url.split(":")
         if kind in ("tcp", "tcpout"):
             self._listener = socket.create_server(("127.0.0.1", 0))
+            self._sockets.append(self._listener)
             self._listener.settimeout(0.2)
             self.gcs_url = f"tcp:127.0.0.1:{self._listener.getsockname()[1]}"
             self._spawn(self._tcp_accept, (host, int(port)))
         elif kind == "udpin":
             # the vehicle sends to HOST:PORT: we take that port, and forward to a new one for the GCS
             self._vehicle_side = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            self._sockets.append(self._vehicle_side)
             self._vehicle_side.bind((host if host != "0.0.0.0" else "127.0.0.1", int(port)))
             self._vehicle_side.settimeout(0.2)
             probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -106,6 +109,7 @@ class LossyProxy:
             probe.close()
             self.gcs_url = f"udpin:127.0.0.1:{gcs_port}"
             self._gcs_side = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            self._sockets.append(self._gcs_side)
             self._gcs_side.settimeout(0.2)
             self._gcs_address = ("127.0.0.1", gcs_port)
             self._vehicle_address: tuple[str, int] | None = None
@@ -124,6 +128,8 @@ class LossyProxy:
             line.close()
         for thread in self._threads:
             thread.join(timeout=1.0)
+        for sock in self._sockets:
+            sock.close()
 
     def _spawn(self, target, *args) -> None:
         thread = threading.Thread(target=target, args=args, daemon=True)
@@ -161,6 +167,7 @@ class LossyProxy:
             except OSError:
                 gcs.close()
                 continue
+            self._sockets += [gcs, vehicle]
             for src, dst in ((gcs, vehicle), (vehicle, gcs)):
                 self._spawn(self._tcp_pump, src, self._line(dst.sendall))
 

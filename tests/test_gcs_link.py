@@ -231,6 +231,22 @@ def test_commands_get_through_a_lossy_delayed_link(port: int, tmp_path: Path) ->
         proxy.close()
 
 
+def test_a_closed_proxy_frees_its_ports_for_the_next_mission(port: int) -> None:
+    """Missions flown one after another (tools/gcs_loop_eval.py) put a new proxy on the same
+    vehicle port each time."""
+    from gcs.lossy_proxy import LossyProxy
+
+    for _ in range(2):
+        proxy = LossyProxy(f"udpin:127.0.0.1:{port}", loss=0.0, delay_s=0.0, seed=1)
+        proxy.close()
+    with socket.create_server(("127.0.0.1", 0)) as vehicle_server:
+        proxy = LossyProxy(f"tcp:127.0.0.1:{vehicle_server.getsockname()[1]}", loss=0.0, delay_s=0.0, seed=1)
+        listening = int(proxy.gcs_url.split(":")[-1])
+        proxy.close()
+        with pytest.raises(ConnectionRefusedError):
+            socket.create_connection(("127.0.0.1", listening), timeout=1.0)
+
+
 def wait_for(condition: Callable[[], bool], timeout_s: float) -> bool:
     deadline = time.monotonic() + timeout_s
     while not condition() and time.monotonic() < deadline:
