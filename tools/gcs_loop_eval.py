@@ -92,6 +92,7 @@ def mission_text(
     targets: np.ndarray,
     hz: float,
     fence_margin_m: float,
+    latency_compensation: bool,
 ) -> str:
     vehicles = [
         {
@@ -111,6 +112,7 @@ def mission_text(
         "reach_radius_m": world.reach_radius_m,
         "min_separation_m": world.collision_distance_m,
         "end_action": "hover",
+        "latency_compensation": latency_compensation,
         "geofence": {"half_width_m": world.arena_half_m + fence_margin_m, "max_alt_m": 3.0},
         "timeouts": {"reach_s": world.episode_length / world.control_hz, "hover_s": 0.5},
         "vehicles": vehicles,
@@ -134,6 +136,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--personality", choices=[p.value for p in Personality], default="ardupilot")
     parser.add_argument("--loss", type=float, default=0.0, help="fraction of frames dropped, each way")
     parser.add_argument("--delay-ms", type=float, default=0.0, help="extra one-way delay, vehicle time")
+    parser.add_argument(
+        "--no-latency-compensation",
+        action="store_true",
+        help="missions with latency_compensation: false (no lead of the policy's positions)",
+    )
     parser.add_argument("--out", type=Path, default=None, help="where the GCS run directories go")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
@@ -153,7 +160,15 @@ def main(argv: list[str] | None = None) -> int:
         path = out / f"episode-{seed}.yaml"
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(
-            mission_text(args.model, world, spawn, env.targets[0], args.control_hz, args.fence_margin)
+            mission_text(
+                args.model,
+                world,
+                spawn,
+                env.targets[0],
+                args.control_hz,
+                args.fence_margin,
+                not args.no_latency_compensation,
+            )
         )
         mission = load_mission(path)
         with LossyLinks(loss=args.loss, delay_s=args.delay_ms / 1000 / args.speedup) as links:
@@ -190,6 +205,7 @@ def main(argv: list[str] | None = None) -> int:
         "personality": args.personality,
         "loss": args.loss,
         "delay_ms": args.delay_ms,
+        "latency_compensation": not args.no_latency_compensation,
         "gcs_exit_code_counts": dict(
             sorted(collections.Counter(str(r["gcs"]["exit_code"]) for r in rows).items())
         ),
