@@ -93,6 +93,7 @@ def mission_text(
     hz: float,
     fence_margin_m: float,
     latency_compensation: bool,
+    sitl_endpoint: str | None,
 ) -> str:
     vehicles = [
         {
@@ -117,6 +118,8 @@ def mission_text(
         "timeouts": {"reach_s": world.episode_length / world.control_hz, "hover_s": 0.5},
         "vehicles": vehicles,
     }
+    if sitl_endpoint is not None:
+        mission["sitl"] = {"endpoint": sitl_endpoint}
     return yaml.safe_dump(mission, sort_keys=False)
 
 
@@ -141,11 +144,17 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="missions with latency_compensation: false (no lead of the policy's positions)",
     )
+    parser.add_argument("--port", type=int, default=None, help="vehicle 0's SITL port (default: the SITL's)")
     parser.add_argument("--out", type=Path, default=None, help="where the GCS run directories go")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
 
+    endpoint = None
+    if args.port is not None:
+        endpoint = (
+            f"{'tcp' if args.personality == Personality.ARDUPILOT.value else 'udpout'}:127.0.0.1:{args.port}"
+        )
     model = load_model(args.model)
     stored = model.config
     world = world_config_from_mapping(WorldKind.FLEET, stored["env"], source=f"{args.model} (stored config)")
@@ -168,6 +177,7 @@ def main(argv: list[str] | None = None) -> int:
                 args.control_hz,
                 args.fence_margin,
                 not args.no_latency_compensation,
+                endpoint,
             )
         )
         mission = load_mission(path)
