@@ -95,16 +95,24 @@ class VehicleConfig:
 
 @dataclasses.dataclass(frozen=True)
 class GeofenceConfig:
-    """A box around the origin: |north|, |east| <= half_width_m, altitude (up) within [min, max]."""
+    """A box around the origin: |north|, |east| <= half_width_m, altitude (up) within [min, max].
+
+    The floor (``min_alt_m``) can be left out: the GCS applies it only once a vehicle has climbed
+    to cruise, as ArduPilot enables its fence floor only once a vehicle has reached it after
+    takeoff. On the ground and in the climb a vehicle's height estimate is not settled yet (the
+    barometer's offset is learnt from GPS heights with 0.5 m of noise), and a floor below the
+    ground would otherwise be "left" by a vehicle that is standing on it.
+    """
 
     half_width_m: float = setting(6.0, gt=0.0)
     max_alt_m: float = setting(3.0, gt=0.0)
     min_alt_m: float = setting(-0.5, le=0.0)
 
-    def contains(self, ned: np.ndarray) -> bool:
+    def contains(self, ned: np.ndarray, with_floor: bool = True) -> bool:
         altitude = -float(ned[2])
         horizontal = bool(np.all(np.abs(np.asarray(ned[:2])) <= self.half_width_m))
-        return horizontal and self.min_alt_m <= altitude <= self.max_alt_m
+        above_floor = altitude >= self.min_alt_m or not with_floor
+        return horizontal and above_floor and altitude <= self.max_alt_m
 
 
 @dataclasses.dataclass(frozen=True)

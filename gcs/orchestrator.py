@@ -410,7 +410,8 @@ class Orchestrator:
             if np.isfinite(distances).any() and distances.min() < self.mission.min_separation_m:
                 self.separation_violation = True
         for i, vehicle in enumerate(self.vehicles):
-            outside = not self.mission.geofence.contains(est_pos[i])
+            climbed = vehicle.phase not in (Phase.ASCENDING, Phase.LANDING)  # the floor: from cruise on
+            outside = not self.mission.geofence.contains(est_pos[i], with_floor=climbed)
             if vehicle.phase.airborne and vehicle.phase is not Phase.LANDING and outside:
                 vehicle.fence_violated = True
                 self.geofence_violation = True
