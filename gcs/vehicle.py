@@ -179,9 +179,11 @@ class Vehicle:
             self.clock.sleep(self.conventions.prestream_s)
         self._check_cancelled()
         self.set_phase(Phase.ARMING)
-        self.set_mode_checked(self.conventions.attitude_mode.name)
+        deadline = self.clock.now() + t.healthy_s
+        attitude_mode = self.conventions.attitude_mode.name
+        self._retrying_refusals(lambda: self.set_mode_checked(attitude_mode), deadline)
         self._check_cancelled()
-        self._arm(deadline=self.clock.now() + t.healthy_s)
+        self._retrying_refusals(self.link.arm, deadline)
         self._wait_until(self.is_armed, t.command_ack_s * (t.command_retries + 1), "the armed flag")
         estimate = self.estimator.estimate()
         self.hold_ned = estimate.pos_ned.copy()
@@ -194,12 +196,13 @@ class Vehicle:
             return False
         return self.link.prearm_ok() is not False
 
-    def _arm(self, deadline: float) -> None:
-        """Arm; a refusal (pre-arm checks still settling: ArduPilot answers FAILED, PX4
-        TEMPORARILY_REJECTED) is retried until ``deadline``."""
+    def _retrying_refusals(self, command: Callable[[], None], deadline: float) -> None:
+        """Run ``command``; a refusal is retried every 0.5 s until ``deadline``: pre-arm checks
+        still settling (ArduPilot answers FAILED, PX4 TEMPORARILY_REJECTED), or PX4 denying
+        OFFBOARD because a lossy link has not yet delivered two setpoints of the pre-stream."""
         while True:
             try:
-                self.link.arm()
+                command()
                 return
             except CommandError as exc:
                 retryable = "refused" in exc.reason or "temporarily rejected" in exc.reason

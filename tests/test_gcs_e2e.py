@@ -138,6 +138,26 @@ def test_a_vehicle_killed_mid_mission_the_rest_finish_and_the_exit_code_says_so(
     assert not summary["separation_violation"]
 
 
+def test_an_offboard_switch_denied_before_the_setpoint_stream_arrived_is_retried(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """With no pre-stream the first OFFBOARD request reaches PX4 before two setpoints have (as on
+    a lossy link, where one was lost): it is denied, and asked for again while the stream runs."""
+    from gcs.conventions import Px4Conventions
+
+    monkeypatch.setattr(Px4Conventions, "prestream_s", 0.0)
+    mission = on_free_ports(load_mission(THREE), Personality.PX4)
+    code, summary = fly_mission(mission, str(THREE), tmp_path, show_table=False)
+    assert code is ExitCode.SUCCESS, summary
+    log = mavutil.mavlink_connection(str(tmp_path / "uav1.tlog"))
+    mode_acks = []
+    while (msg := log.recv_match(type="COMMAND_ACK")) is not None:
+        if msg.command == mavutil.mavlink.MAV_CMD_DO_SET_MODE:
+            mode_acks.append(msg.result)
+    denied, accepted = mavutil.mavlink.MAV_RESULT_DENIED, mavutil.mavlink.MAV_RESULT_ACCEPTED
+    assert mode_acks[0] == denied and accepted in mode_acks, mode_acks
+
+
 def test_px4_fleet_with_one_vehicle_on_the_mavsdk_backend(tmp_path: Path) -> None:
     mission = on_free_ports(load_mission(THREE), Personality.PX4)
     vehicles = list(mission.vehicles)
