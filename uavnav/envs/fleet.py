@@ -10,7 +10,10 @@ steps of ``1 / control_hz`` seconds with a = [pitch, yaw] in [-1, 1]^2, mapped t
 :func:`uavnav.contract.fleet_actions_to_setpoints` (roll level, altitude held). Observations come
 from :func:`uavnav.contract.fleet_observations`; metrics from :mod:`uavnav.metrics` exactly as in
 the particle world (collision events once per contact, success = every agent within the reach
-radius at the end).
+radius at the end). For policies that will fly through a ground station's links,
+``action_delay_steps`` (plus a per-episode draw of up to ``action_delay_jitter_steps``) applies every
+action that many policy steps late, and ``observe_previous_action`` appends the action each vehicle
+was last given to its observation (the contract's ``previous_action`` field).
 
 Reward per agent and step, ``reward: table52`` (thesis Table 5.2, with the table's garbled rows
 read as follows; "angle" is the absolute heading error to the own target, "closer" means the 3D
