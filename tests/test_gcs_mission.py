@@ -197,3 +197,20 @@ def test_a_trained_model_acts_at_its_training_rate(tmp_path: Path) -> None:
     path = write(tmp_path, THREE_VEHICLES + f"control_hz: {1.5 * trained['control_hz']}\n")
     with pytest.raises(UserError, match=r"key 'control_hz': .* is not a whole multiple of the .* Hz policy"):
         choose_policy(load_mission(path), str(path))
+
+
+def test_auto_flies_the_model_trained_for_link_latency_and_feeds_it_its_last_actions(tmp_path: Path) -> None:
+    from gcs.policy_choice import choose_policy
+    from uavnav.policy import list_models
+
+    path = write(tmp_path, THREE_VEHICLES.replace("policy: fleet-n3-safe-maddpg", "policy: auto"))
+    chosen = choose_policy(load_mission(path), str(path))
+    safe_n3 = [
+        m for m in list_models() if m.num_agents == 3 and m.algorithm == "safe-maddpg" and m.world == "fleet"
+    ]
+    assert len(safe_n3) >= 2  # one trained with delay, one without
+    assert chosen.name == "fleet-n3-safe-maddpg-latency"
+    assert chosen.previous_action is True
+
+    path = write(tmp_path, THREE_VEHICLES)  # the model without: no previous action in its observation
+    assert choose_policy(load_mission(path), str(path)).previous_action is False

@@ -173,7 +173,7 @@ def list_models() -> list[ModelInfo]:
                 + int(env.get("action_delay_jitter_steps", 0)),
             )
         )
-    return infos
+    return sorted(infos, key=lambda info: info.name)
 
 
 SCRIPTED_BASELINE_SIZES = (3, 5)
