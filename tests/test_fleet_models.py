@@ -9,7 +9,13 @@ from uavnav.cli import main
 from uavnav.policy import list_models, load_model
 from uavnav.training_config import load_train_config
 
-SHIPPED = ("fleet-n3-maddpg", "fleet-n3-safe-maddpg", "fleet-n3-safe-maddpg-latency", "fleet-n5-safe-maddpg")
+SHIPPED = (
+    "fleet-n3-maddpg",
+    "fleet-n3-safe-maddpg",
+    "fleet-n3-safe-maddpg-latency",
+    "fleet-n5-safe-maddpg",
+    "fleet-n5-safe-maddpg-latency",
+)
 EVAL_KEYS = {
     "success_rate",
     "collisions_per_1000_episodes",
