@@ -33,7 +33,6 @@ from uavnav.contract import (
 )
 
 CRUISE_TOLERANCE_M = 0.15
-UNSEEN_OBSTACLE_DISTANCE_M = 50.0
 MAX_LATENCY_LEAD_S = 0.5  # a stalled link must not throw a vehicle metres ahead on a straight line
 
 
@@ -139,12 +138,11 @@ class Orchestrator:
         self.non_finite_actions = 0
         self.late_ticks = 0
         self.ticks = 0
-        self._last_pos = np.array(
-            [
-                [UNSEEN_OBSTACLE_DISTANCE_M + 5.0 * i, UNSEEN_OBSTACLE_DISTANCE_M, -mission.cruise_alt_m]
-                for i in range(n)
-            ]
-        )
+        # a vehicle never seen (it did not connect) is shown to the others as parked on its target:
+        # the trained policies only ever met partners inside the arena, and one hovering at its
+        # target is the commonest of them (it was placed 50 m away, far outside what they know,
+        # and a trained fleet flew out of the fence around it)
+        self._last_pos = self.targets.copy()
         self._end_started: set[int] = set()
 
     # -- the mission ------------------------------------------------------------------------------

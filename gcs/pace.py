@@ -8,12 +8,14 @@ than they say, and a run should be repeated at a lower speedup.
 """
 
 MIN_SPAN_S = 2.0  # mission seconds of samples before a pace is reported
+JUMP_BACK_S = 1.0  # a vehicle clock this far behind its last sample was reset (reboot, fleet reset)
 SLOW_PACE = 0.9  # below this the GCS warns that the vehicle fell behind
 
 
 class VehiclePace:
     """Vehicle seconds per mission second since the first sample (or since the vehicle's clock
-    jumped back, e.g. after a reboot or a fleet reset)."""
+    jumped back by more than ``JUMP_BACK_S``, e.g. after a reboot or a fleet reset; a sample a
+    little older than the last, from another message's clock, is left out)."""
 
     def __init__(self) -> None:
         self._first: tuple[float, float] | None = None
@@ -21,6 +23,8 @@ class VehiclePace:
 
     def record(self, vehicle_s: float, mission_s: float) -> None:
         if self._last is not None and vehicle_s < self._last[0]:
+            if vehicle_s > self._last[0] - JUMP_BACK_S:
+                return
             self._first = None
         if self._first is None:
             self._first = (vehicle_s, mission_s)

@@ -1,6 +1,12 @@
 """Whole missions on a local ``uavnav sitl`` fleet at speedup: both personalities, a vehicle that
 dies mid-mission, and every link through a lossy, delayed proxy. Each run is a real subprocess
-fleet, real sockets, the EKF, the scripted heading policy and the run directory it leaves."""
+fleet, real sockets, the EKF, the mission's policy and the run directory it leaves.
+
+The shipped missions fly the trained latency models, and so do the tests of the missions as shipped, of a
+vehicle killed or never connected, and of Ctrl-C. The tests of link machinery (lossy links,
+MAVSDK, signing, OFFBOARD retry) fly the scripted controller: through 20 % loss and 100 ms delay on
+PX4 the trained model failed 4 of 9 runs of this test at 1.5x (a vehicle out of the fence, or
+0.157 m apart), a policy figure that docs/results-fleet.md measures instead."""
 
 import dataclasses
 import json
@@ -46,6 +52,11 @@ def on_free_ports(
     endpoint = f"{kind}:127.0.0.1:{base if base < 60000 else base - 5000}"
     sitl = SitlConfig(personality=personality, speedup=speedup, seed=3, endpoint=endpoint)
     return dataclasses.replace(mission, sitl=sitl)
+
+
+def scripted(mission: MissionConfig) -> MissionConfig:
+    """The mission flown by the scripted heading controller instead of its policy."""
+    return dataclasses.replace(mission, policy=f"fleet-n{mission.num_vehicles}-scripted")
 
 
 def check_run_directory(out: Path, summary: dict, names: list[str]) -> None:
@@ -94,7 +105,7 @@ def test_lossy_delayed_links_still_complete_without_separation_violation(
 ) -> None:
     """20 % of frames dropped each way and 100 ms (vehicle time) added on every link; for PX4 the
     GCS closes the altitude loop itself, through that delay."""
-    mission = on_free_ports(load_mission(THREE), personality, LOSSY_SPEEDUP)
+    mission = scripted(on_free_ports(load_mission(THREE), personality, LOSSY_SPEEDUP))
     with LossyLinks(loss=0.2, delay_s=0.1 / LOSSY_SPEEDUP) as links:
         code, summary = fly_mission(mission, str(THREE), tmp_path, url_filter=links, show_table=False)
     proxies = links.proxies
@@ -146,7 +157,7 @@ def test_an_offboard_switch_denied_before_the_setpoint_stream_arrived_is_retried
     from gcs.conventions import Px4Conventions
 
     monkeypatch.setattr(Px4Conventions, "prestream_s", 0.0)
-    mission = on_free_ports(load_mission(THREE), Personality.PX4)
+    mission = scripted(on_free_ports(load_mission(THREE), Personality.PX4))
     code, summary = fly_mission(mission, str(THREE), tmp_path, show_table=False)
     assert code is ExitCode.SUCCESS, summary
     log = mavutil.mavlink_connection(str(tmp_path / "uav1.tlog"))
@@ -159,7 +170,7 @@ def test_an_offboard_switch_denied_before_the_setpoint_stream_arrived_is_retried
 
 
 def test_px4_fleet_with_one_vehicle_on_the_mavsdk_backend(tmp_path: Path) -> None:
-    mission = on_free_ports(load_mission(THREE), Personality.PX4)
+    mission = scripted(on_free_ports(load_mission(THREE), Personality.PX4))
     vehicles = list(mission.vehicles)
     vehicles[1] = dataclasses.replace(vehicles[1], backend=LinkBackend.MAVSDK)
     mission = dataclasses.replace(mission, vehicles=tuple(vehicles))
@@ -181,7 +192,7 @@ def test_signed_links_fly_and_mixed_keys_on_one_local_fleet_are_refused(tmp_path
     fleet_key.write_text("correct horse battery staple\n")
     wrong_key = tmp_path / "wrong.key"
     wrong_key.write_text("a" * 64 + "\n")
-    mission = on_free_ports(load_mission(THREE), Personality.ARDUPILOT)
+    mission = scripted(on_free_ports(load_mission(THREE), Personality.ARDUPILOT))
     mission = dataclasses.replace(mission, signing_key=str(fleet_key))
     code, summary = fly_mission(mission, str(THREE), tmp_path / "signed", show_table=False)
     assert code is ExitCode.SUCCESS, summary

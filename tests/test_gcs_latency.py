@@ -1,6 +1,7 @@
 """Latency compensation: the TIMESYNC round-trip estimate, the lead of the policy's positions, its
-wiring into one control tick (policy and safety layer led, monitor raw), the mission key, and the
-previous actions a policy trained for latency observes."""
+wiring into one control tick (policy and safety layer led, monitor raw), the mission key, the
+previous actions a policy trained for latency observes, and where a vehicle never heard from is
+shown to the policy."""
 
 import math
 import types
@@ -190,6 +191,23 @@ def test_a_policy_trained_for_latency_sees_the_actions_it_gave_last(tmp_path: Pa
     np.testing.assert_allclose(second[:, -2:], [[0.1, -0.1]] * 2, rtol=1e-6)
     np.testing.assert_allclose(third[:, -2:], [[0.2, -0.2]] * 2, rtol=1e-6)
     assert first.shape == (2, fleet_obs_dim(2, previous_action=True))
+
+
+def test_a_vehicle_never_heard_from_is_shown_to_the_others_on_its_target(tmp_path: Path) -> None:
+    mission = load_mission(write(tmp_path, MISSION + "latency_compensation: false\n"))
+    silent = flying_vehicle(1, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], math.nan)
+    silent.phase = Phase.FAILED
+    silent.estimator.estimate = lambda: VehicleEstimate(
+        False, np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3)
+    )
+    vehicles = [flying_vehicle(0, [1.0, 1.0, -1.0], [0.0, 0.0, 0.0], 0.0), silent]
+    policy = RecordingPolicy()
+    orchestrator = Orchestrator(mission, vehicles, policy, None, FleetContractParams(), MissionClock(1.0))
+    orchestrator.policy_started_s = 0.0
+    orchestrator._tick(0.1)
+    (obs,) = policy.obs
+    others = obs[0, 16:19] * FleetContractParams().arena_half_m
+    np.testing.assert_allclose(others, mission.target_ned(1) - np.array([1.0, 1.0, -1.0]), atol=1e-5)
 
 
 # -- the mission key -------------------------------------------------------------------------------

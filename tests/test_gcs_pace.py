@@ -18,6 +18,14 @@ def test_the_pace_is_vehicle_seconds_per_mission_second_once_there_are_enough() 
     assert pace.ratio == pytest.approx(0.7)
 
 
+def test_a_sample_slightly_older_than_the_last_is_left_out() -> None:
+    pace = VehiclePace()
+    for k in range(31):
+        pace.record(10.0 + 0.1 * k, 0.1 * k)
+        pace.record(10.0 + 0.1 * k - 0.015, 0.1 * k + 0.001)  # SCALED_IMU a step behind HIGHRES_IMU
+    assert pace.ratio == pytest.approx(1.0)
+
+
 def test_a_clock_that_jumps_back_starts_the_measurement_again() -> None:
     pace = VehiclePace()
     for k in range(31):

@@ -1,8 +1,7 @@
 # Five quadcopters from a line in the south to a spread of targets in the north.
 origin: {lat: 47.397742, lon: 8.545594, alt: 488.0}
 cruise_alt_m: 1.0
-policy: fleet-n5-scripted  # "auto" flies the shipped fleet-n5-safe-maddpg; through the GCS on a clean link a
-                           # vehicle left the fence (docs/results-fleet.md); the scripted controller is the default
+policy: auto  # the shipped fleet-n5-safe-maddpg-latency; fleet-n5-scripted flies the scripted heading controller
 control_hz: 10
 reach_radius_m: 0.3
 min_separation_m: 0.5

@@ -2,8 +2,7 @@
 # `uavnav gcs --mission configs/missions/three-uav.yaml --sitl` flies it on a local SITL fleet.
 origin: {lat: 47.397742, lon: 8.545594, alt: 488.0}
 cruise_alt_m: 1.0
-policy: fleet-n3-scripted  # "auto" flies the shipped fleet-n3-safe-maddpg: it completes on clean links but not
-                           # yet through lossy ones on PX4 (docs/results-fleet.md); the scripted controller is the default
+policy: auto  # the shipped fleet-n3-safe-maddpg-latency; fleet-n3-scripted flies the scripted heading controller
 control_hz: 10
 reach_radius_m: 0.3
 min_separation_m: 0.5
