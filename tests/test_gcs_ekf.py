@@ -80,9 +80,12 @@ def test_the_estimator_drops_non_finite_telemetry_instead_of_poisoning_the_ekf()
     from gcs.estimator import VehicleEstimator
     from gcs.geo import GeoOrigin
 
+    from gcs.clock import MissionClock
+
     class Link:
         def __init__(self) -> None:
             self.handlers = {}
+            self.clock = MissionClock(1.0)
 
         def subscribe(self, kind, handler) -> None:
             self.handlers[kind] = handler
