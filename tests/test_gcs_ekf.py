@@ -77,10 +77,9 @@ def test_a_filter_that_lost_track_reinitialises_from_gps() -> None:
 def test_the_estimator_drops_non_finite_telemetry_instead_of_poisoning_the_ekf() -> None:
     from types import SimpleNamespace
 
+    from gcs.clock import MissionClock
     from gcs.estimator import VehicleEstimator
     from gcs.geo import GeoOrigin
-
-    from gcs.clock import MissionClock
 
     class Link:
         def __init__(self) -> None:
