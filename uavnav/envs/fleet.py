@@ -258,7 +258,7 @@ class FleetEnv:
         if np.shape(actions) != (1, n, 2):
             raise ValueError(f"actions: shape {np.shape(actions)}, expected (1, {n}, 2)")
         state = self.state
-        given = np.clip(np.asarray(actions[0], dtype=np.float64), -1.0, 1.0)
+        given = np.array(actions[0], dtype=np.float64)  # a copy; the contract clips it in both uses
         applied = given
         if self._in_flight:
             self._in_flight.append(given)
