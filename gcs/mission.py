@@ -137,6 +137,13 @@ class EkfConfig:
     gps_latency_s: float = setting(0.0, ge=0.0, le=1.0)  # how old a GPS fix is when it arrives
 
 
+def local_sitl_endpoint(personality: Personality, port: int) -> str:
+    """Vehicle 0's side of a local fleet on ``port`` (``uavnav sitl --endpoint``): ArduPilot SITL
+    serves TCP, PX4 SITL sends UDP to the ground station."""
+    kind = "tcp" if personality is Personality.ARDUPILOT else "udpout"
+    return f"{kind}:127.0.0.1:{port}"
+
+
 @dataclasses.dataclass(frozen=True)
 class SitlConfig:
     """The local fleet started for ``connection: sitl`` vehicles (``uavnav sitl`` as a subprocess)."""

@@ -15,7 +15,7 @@ import tempfile
 from pathlib import Path
 
 from gcs.lossy_proxy import LossyLinks
-from gcs.mission import Personality, SitlConfig, load_mission
+from gcs.mission import Personality, SitlConfig, load_mission, local_sitl_endpoint
 from gcs.mission_run import fly_mission
 
 
@@ -35,7 +35,7 @@ def main(argv: list[str] | None = None) -> int:
     personality = Personality(args.personality)
     endpoint = None
     if args.port is not None:
-        endpoint = f"{'tcp' if personality is Personality.ARDUPILOT else 'udpout'}:127.0.0.1:{args.port}"
+        endpoint = local_sitl_endpoint(personality, args.port)
     mission = load_mission(args.mission)
     sitl = SitlConfig(personality=personality, speedup=args.speedup, seed=args.seed, endpoint=endpoint)
     mission = dataclasses.replace(

@@ -19,7 +19,7 @@ import pytest
 from pymavlink import mavutil
 
 from gcs.lossy_proxy import LossyLinks, LossyProxy
-from gcs.mission import LinkBackend, MissionConfig, Personality, SitlConfig, load_mission
+from gcs.mission import LinkBackend, MissionConfig, Personality, SitlConfig, load_mission, local_sitl_endpoint
 from gcs.mission_run import fly_mission
 from gcs.orchestrator import FlightTick
 from gcs.outcome import ExitCode
@@ -50,9 +50,8 @@ def on_free_ports(
     mission: MissionConfig, personality: Personality, speedup: float = SPEEDUP
 ) -> MissionConfig:
     """The mission on a SITL fleet at ``speedup`` on free ports (other suites may use the defaults)."""
-    kind = "tcp" if personality is Personality.ARDUPILOT else "udpout"
     base = free_port()
-    endpoint = f"{kind}:127.0.0.1:{base if base < 60000 else base - 5000}"
+    endpoint = local_sitl_endpoint(personality, base if base < 60000 else base - 5000)
     sitl = SitlConfig(personality=personality, speedup=speedup, seed=3, endpoint=endpoint)
     return dataclasses.replace(mission, sitl=sitl)
 

@@ -39,7 +39,7 @@ import torch
 import yaml
 
 from gcs.lossy_proxy import LossyLinks
-from gcs.mission import Personality, load_mission
+from gcs.mission import Personality, load_mission, local_sitl_endpoint
 from gcs.mission_run import fly_mission
 from uavnav.commands.fleet_backends import make_inprocess_fleet
 from uavnav.envs.fleet import FleetEnv, FleetEnvConfig
@@ -150,11 +150,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
 
-    endpoint = None
-    if args.port is not None:
-        endpoint = (
-            f"{'tcp' if args.personality == Personality.ARDUPILOT.value else 'udpout'}:127.0.0.1:{args.port}"
-        )
+    endpoint = None if args.port is None else local_sitl_endpoint(Personality(args.personality), args.port)
     model = load_model(args.model)
     stored = model.config
     world = world_config_from_mapping(WorldKind.FLEET, stored["env"], source=f"{args.model} (stored config)")
