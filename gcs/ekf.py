@@ -4,7 +4,10 @@ State x = [p_ned (3), v_ned (3), accelerometer bias in body axes (3), barometer 
 Prediction integrates the IMU's specific force rotated into NED by the vehicle's own attitude
 estimate (the ATTITUDE message): a = R_nb (f - b) + g. The transition is linear in x for a given
 attitude, with the attitude-dependent Jacobian in F, so filterpy's EKF propagates P exactly.
-Updates: GPS position (and horizontal GPS velocity), barometric altitude. Each update is gated on
+Updates: GPS position (and horizontal GPS velocity), barometric altitude. The barometer's offset is
+referenced on its first reading after the filter starts (offset = baro altitude + down, with the
+height's uncertainty), so the order in which the first fix and the first pressure arrive does not
+matter. Each update is gated on
 its innovation's squared Mahalanobis distance against a chi-square bound, so a GPS outlier is
 rejected instead of dragging the estimate; a long run of rejections re-initialises the position
 from GPS (the filter, not the sensor, was wrong).
@@ -64,6 +67,7 @@ class PositionEkf:
         self.rejected = 0
         self._rejections_in_a_row = 0
         self.accepted_in_a_row = 0
+        self.baro_referenced = False
 
     @property
     def pos_ned(self) -> np.ndarray:
@@ -78,18 +82,30 @@ class PositionEkf:
         return np.sqrt(np.diag(self._ekf.P)[_P])
 
     def initialise(self, pos_ned: np.ndarray, baro_alt_m: float | None = None) -> None:
+        """Start at ``pos_ned``; with ``baro_alt_m`` the barometer is referenced at once, otherwise on
+        its next reading."""
         x = np.zeros(STATE_DIM)
         x[_P] = pos_ned
-        if baro_alt_m is not None:
-            x[_BARO] = baro_alt_m + pos_ned[2]
         n = self.noise
         self._ekf.x = x
         self._ekf.P = np.diag(
-            [n.gps_horizontal_m**2] * 2 + [n.gps_vertical_m**2] + [0.5**2] * 3 + [0.2**2] * 3 + [2.0**2]
+            [n.gps_horizontal_m**2] * 2 + [n.gps_vertical_m**2] + [0.5**2] * 3 + [0.2**2] * 3 + [0.0]
         )
         self.initialised = True
         self._rejections_in_a_row = 0
         self.accepted_in_a_row = 0
+        self.baro_referenced = False
+        if baro_alt_m is not None:
+            self._reference_baro(baro_alt_m, n.baro_m)
+
+    def _reference_baro(self, baro_alt_m: float, std_m: float) -> None:
+        """offset = baro altitude + down: its error is the height estimate's plus the reading's."""
+        x, P = self._ekf.x, self._ekf.P
+        x[_BARO] = baro_alt_m + x[2]
+        P[_BARO, :] = P[2, :]
+        P[:, _BARO] = P[:, 2]
+        P[_BARO, _BARO] = P[2, 2] + std_m**2
+        self.baro_referenced = True
 
     def predict(self, dt_s: float, specific_force_body: np.ndarray | None, rotation_nb: np.ndarray) -> None:
         """Advance by ``dt_s`` with the accelerometer's specific force (m/s², body axes), or with
@@ -149,13 +165,17 @@ class PositionEkf:
         return accepted
 
     def update_baro(self, baro_alt_m: float, std_m: float | None = None) -> bool:
-        """Fuse a barometric altitude (metres, any datum: the offset is a state)."""
+        """Fuse a barometric altitude (metres, any datum: the offset is a state). The first reading
+        after the filter starts references the offset instead."""
         if not self.initialised:
             return False
+        s = std_m or self.noise.baro_m
+        if not self.baro_referenced:
+            self._reference_baro(baro_alt_m, s)
+            return True
         H = np.zeros((1, STATE_DIM))
         H[0, 2] = -1.0
         H[0, _BARO] = 1.0
-        s = std_m or self.noise.baro_m
         return self._gated_update(np.array([baro_alt_m]), H, np.array([[s**2]]), counted=False)
 
     def _gated_update(self, z: np.ndarray, H: np.ndarray, R: np.ndarray, counted: bool = True) -> bool:

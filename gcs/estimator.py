@@ -63,7 +63,6 @@ class VehicleEstimator:
         self._rates = np.zeros(3)
         self._have_attitude = False
         self._last_imu_s: float | None = None
-        self._last_baro_alt: float | None = None
         self._truth: VehicleTruth | None = None
         self.scoring = False
         self.malformed = 0  # samples dropped for non-finite or impossible values
@@ -170,10 +169,7 @@ class VehicleEstimator:
         v_std = getattr(msg, "v_acc", 0) * 1e-3 or None
         vel_std = getattr(msg, "vel_acc", 0) * 1e-3 or None
         with self._lock:
-            first = not self._ekf.initialised
             self._ekf.update_gps(pos, vel_ne, h_std, v_std, vel_std)
-            if first and self._last_baro_alt is not None:
-                self._ekf.initialise(pos, self._last_baro_alt)
 
     def _on_pressure(self, msg: Message) -> None:
         if not (_finite(msg.press_abs) and msg.press_abs > 0.0):
@@ -181,7 +177,6 @@ class VehicleEstimator:
             return
         altitude = pressure_altitude_m(msg.press_abs)
         with self._lock:
-            self._last_baro_alt = altitude
             self._ekf.update_baro(altitude)
 
     def _on_sim_state(self, msg: Message) -> None:

@@ -99,9 +99,8 @@ class GeofenceConfig:
 
     The floor (``min_alt_m``) can be left out: the GCS applies it only once a vehicle has climbed
     to cruise, as ArduPilot enables its fence floor only once a vehicle has reached it after
-    takeoff. On the ground and in the climb a vehicle's height estimate is not settled yet (the
-    barometer's offset is learnt from GPS heights with 0.5 m of noise), and a floor below the
-    ground would otherwise be "left" by a vehicle that is standing on it.
+    takeoff. On the ground and in the climb a vehicle's height estimate is not settled yet, and a
+    floor just below the ground would otherwise be "left" by a vehicle that is standing on it.
     """
 
     half_width_m: float = setting(6.0, gt=0.0)

@@ -1,5 +1,7 @@
 """The per-vehicle EKF on synthetic flights: it converges, beats raw GPS, and rejects outliers."""
 
+from typing import NamedTuple
+
 import numpy as np
 import pytest
 
@@ -29,10 +31,19 @@ def synthetic_flight(seconds: float, rng: np.random.Generator):
         yield t, pos, rotation, imu, gps, gps_vel, baro
 
 
-def run_filter(seconds: float, seed: int, outlier_at_s: float | None = None):
+class FilterRun(NamedTuple):
+    ekf: PositionEkf
+    horizontal_rmse_m: float
+    jumps: list[tuple[bool, float]]  # (accepted, horizontal jump) for each injected outlier
+    height_rmse_m: float
+
+
+def run_filter(seconds: float, seed: int, outlier_at_s: float | None = None) -> FilterRun:
+    """The filter starts from the first GPS fix, before any barometer reading (whose datum is 100 m
+    below the mission origin), as a GCS meets a vehicle mid-stream."""
     rng = np.random.default_rng(seed)
     ekf = PositionEkf()
-    errors, jumps = [], []
+    errors, jumps, height_errors = [], [], []
     for t, pos, rotation, imu, gps, gps_vel, baro in synthetic_flight(seconds, rng):
         ekf.predict(1.0 / IMU_HZ, imu, rotation)
         if gps is not None:
@@ -45,22 +56,36 @@ def run_filter(seconds: float, seed: int, outlier_at_s: float | None = None):
             ekf.update_baro(baro)
         if t > 5.0:
             errors.append(np.linalg.norm(ekf.pos_ned[:2] - pos[:2]))
-    return ekf, np.sqrt(np.mean(np.square(errors))), jumps
+            height_errors.append(ekf.pos_ned[2] - pos[2])
+    return FilterRun(ekf, rms(errors), jumps, rms(height_errors))
+
+
+def rms(values: list[float]) -> float:
+    return float(np.sqrt(np.mean(np.square(values))))
 
 
 @pytest.mark.parametrize("seed", [0, 1])
 def test_converges_to_well_below_the_gps_noise(seed: int) -> None:
-    ekf, rmse, _ = run_filter(30.0, seed)
-    assert rmse < 0.6 * GPS_STD_M
-    assert ekf.rejected <= 3  # gate at 99.9 %: honest fixes almost never fail it
+    run = run_filter(30.0, seed)
+    assert run.horizontal_rmse_m < 0.6 * GPS_STD_M
+    assert run.ekf.rejected <= 3  # gate at 99.9 %: honest fixes almost never fail it
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_the_height_follows_the_barometer_whatever_its_datum(seed: int) -> None:
+    """The barometer (0.1 m noise) is referenced on its first reading and then carries the height:
+    far below the GPS's 0.5 m vertical noise. Unreferenced, its 101 m reading failed every gate."""
+    run = run_filter(30.0, seed)
+    assert run.ekf.baro_referenced
+    assert run.height_rmse_m < 0.1
 
 
 def test_a_gps_outlier_is_rejected_and_does_not_move_the_estimate() -> None:
-    _, rmse, jumps = run_filter(20.0, seed=3, outlier_at_s=12.0)
-    [(accepted, jump)] = jumps
+    run = run_filter(20.0, seed=3, outlier_at_s=12.0)
+    [(accepted, jump)] = run.jumps
     assert not accepted
     assert jump < 0.05
-    assert rmse < 0.6 * GPS_STD_M
+    assert run.horizontal_rmse_m < 0.6 * GPS_STD_M
 
 
 def test_a_filter_that_lost_track_reinitialises_from_gps() -> None:
