@@ -83,6 +83,21 @@ def test_the_delay_is_drawn_per_episode_and_no_delay_keeps_the_episodes() -> Non
     np.testing.assert_array_equal(plain.state.pos_ned, jittered.state.pos_ned)
 
 
+def test_the_action_rate_term_charges_each_change_of_the_given_action() -> None:
+    """Same episode with and without the term: the rewards differ by exactly w |a_t - a_{t-1}|^2
+    per agent, against zeros first and the clipped action given last after that."""
+    weight = 0.25
+    charged = _env(dataclasses.replace(SHORT, action_rate_weight=weight))
+    plain = _env()
+    steps = [np.tile([pair], (1, 3, 1)) for pair in ([1.0, -0.5], [3.0, 0.5], [-1.0, 0.5])]
+    expected = [1.0 + 0.25, 0.0 + 1.0, 4.0 + 0.0]  # the 3.0 counts as the 1.0 the contract flies
+    for env in (charged, plain):
+        env.reset(seed=6)
+    for actions, change2 in zip(steps, expected, strict=True):
+        difference = plain.step(actions).rewards - charged.step(actions).rewards
+        np.testing.assert_allclose(difference, weight * change2, rtol=1e-9, atol=1e-9)
+
+
 def test_same_seed_same_episode() -> None:
     def run(seed: int) -> np.ndarray:
         env = _env()

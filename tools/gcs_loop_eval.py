@@ -38,6 +38,7 @@ import numpy as np
 import torch
 import yaml
 
+from fdm.config import default_fleet_config
 from gcs.lossy_proxy import LossyLinks
 from gcs.mission import Personality, load_mission, local_sitl_endpoint
 from gcs.mission_run import fly_mission
@@ -114,6 +115,7 @@ def mission_text(
         "min_separation_m": world.collision_distance_m,
         "end_action": "hover",
         "latency_compensation": latency_compensation,
+        "ekf": {"gps_latency_s": default_fleet_config().sensors.gps_latency_s},  # the local SITL's
         "geofence": {"half_width_m": world.arena_half_m + fence_margin_m, "max_alt_m": 3.0},
         "timeouts": {"reach_s": world.episode_length / world.control_hz, "hover_s": 0.5},
         "vehicles": vehicles,

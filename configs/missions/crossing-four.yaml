@@ -7,6 +7,7 @@ control_hz: 10
 reach_radius_m: 0.3
 min_separation_m: 0.5
 end_action: land
+ekf: {gps_latency_s: 0.1}  # the SITL GPS delivers each fix 0.1 s after it was taken (fdm/data/fleet.yaml)
 geofence: {half_width_m: 6.0, max_alt_m: 3.0}
 timeouts: {reach_s: 60.0}
 vehicles:

@@ -27,6 +27,12 @@ distance to the target shrank during the step):
 ``reward: shaped`` is a smoother variant for learning: ``progress_weight * (d_prev - d)`` plus
 ``heading_weight * cos(angle)`` minus ``distance_weight * d``, plus ``reach_bonus`` while within
 the reach radius, minus ``collision_penalty`` per other vehicle touched.
+
+Either reward can also charge ``action_rate_weight * |a_t - a_{t-1}|^2`` per agent (the clipped
+action given now against the one given last step; zeros before the first): a policy that flies
+through a ground station's links should not reverse full pitch from one step to the next, since
+each reversal reaches the vehicle a link delay late. With ``observe_previous_action`` the policy
+sees a_{t-1}, so the term is a function of what it observes.
 """
 
 import dataclasses
@@ -77,6 +83,7 @@ class FleetEnvConfig:
     distance_weight: float = setting(0.1, ge=0)
     reach_bonus: float = setting(1.0, ge=0)
     collision_penalty: float = setting(10.0, ge=0)
+    action_rate_weight: float = setting(0.0, ge=0)  # either reward: - w |a_t - a_{t-1}|^2
     # contract scales and limits (uavnav.contract.FleetContractParams)
     velocity_scale_m_s: float = setting(2.0, gt=0)
     max_pitch_rad: float = setting(0.2618, gt=0, lt=0.61)
@@ -263,6 +270,7 @@ class FleetEnv:
         if self._in_flight:
             self._in_flight.append(given)
             applied = self._in_flight.popleft()
+        action_change = np.clip(given, -1.0, 1.0) - np.clip(self._previous_actions, -1.0, 1.0)
         self._previous_actions = given
         self._setpoints = fleet_actions_to_setpoints(applied, -state.pos_ned[:, 2], self._params)
         self._state = state = self._backend.step(self._setpoints)
@@ -286,6 +294,7 @@ class FleetEnv:
                 + cfg.reach_bonus * reached
             )
         rewards = rewards - cfg.collision_penalty * partners
+        rewards = rewards - cfg.action_rate_weight * np.sum(action_change**2, axis=-1)
         self._distance = distance
         self._touching = touching
         self._write_log(reached)
