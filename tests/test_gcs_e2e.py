@@ -2,12 +2,12 @@
 dies mid-mission, and every link through a lossy, delayed proxy. Each run is a real subprocess
 fleet, real sockets, the EKF, the mission's policy and the run directory it leaves.
 
-The shipped missions fly the trained latency models, and so do the tests of three-uav on
-ArduPilot as shipped, of a vehicle killed or never connected, and of Ctrl-C. The tests of link
-machinery (lossy links, MAVSDK, signing, OFFBOARD retry), of three-uav on PX4 and of five-uav fly
-the scripted controller. Through 20 % loss and 100 ms delay on PX4 the trained model failed 4 of 9 runs
-of the lossy test at 1.5x (a vehicle out of the fence, or 0.157 m apart), and its PX4 hover missed
-the 0.5 m target in 3 of 7 runs. docs/results-fleet.md measures these policy figures instead."""
+The shipped missions fly the trained latency models, and so do the tests of three-uav on both
+personalities as shipped, of a vehicle killed or never connected, and of Ctrl-C. The tests of link
+machinery (lossy links, MAVSDK, signing, OFFBOARD retry) and of five-uav fly the scripted
+controller. Through 20 % loss and 100 ms delay on PX4 the trained model failed 4 of 9 runs of the
+lossy test at 1.5x (a vehicle out of the fence, or 0.157 m apart). docs/results-fleet.md measures
+these policy figures instead."""
 
 import dataclasses
 import json
@@ -87,10 +87,6 @@ def assert_mission_met_its_targets(summary: dict, mission: MissionConfig) -> Non
 @pytest.mark.parametrize("personality", [Personality.ARDUPILOT, Personality.PX4])
 def test_three_uav_mission_completes(personality: Personality, tmp_path: Path) -> None:
     mission = on_free_ports(load_mission(THREE), personality)
-    if personality is Personality.PX4:
-        # with the trained policy the PX4 hover ended 0.577 to 0.645 m (3D) from a target in 3 of
-        # 7 runs, the height estimate lagging the GCS-closed altitude loop (docs/results-fleet.md)
-        mission = scripted(mission)
     code, summary = fly_mission(mission, str(THREE), tmp_path, show_table=False)
     assert code is ExitCode.SUCCESS
     assert_mission_met_its_targets(summary, mission)
