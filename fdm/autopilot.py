@@ -7,6 +7,7 @@ are made by :meth:`Autopilot.update`, which the fleet calls at the telemetry rat
 """
 
 import enum
+import math
 from collections.abc import Iterator, MutableMapping
 from importlib import resources
 from typing import NamedTuple
@@ -36,7 +37,8 @@ _FCS_PARAMS = {
     "climb_ki": "ap/gains/climb-ki",
     "hover_thrust_norm": "ap/airframe/hover-thrust-norm",
 }
-_PYTHON_PARAMS = ("land_speed_m_s", "takeoff_tolerance_m")
+_PYTHON_PARAMS = ("land_speed_m_s", "takeoff_tolerance_m", "brake_gain_per_s", "brake_max_tilt_rad")
+GRAVITY_M_S2 = 9.80665
 
 LANDED_MARGIN_M = 0.03
 LANDED_MAX_SPEED_M_S = 0.3
@@ -230,6 +232,26 @@ class Autopilot:
         return CommandResult(True, "attitude target set")
 
     # -- called by the fleet -------------------------------------------------------------------
+
+    @property
+    def brakes(self) -> bool:
+        """HOLD and LAND in the air stop the horizontal drift (:meth:`brake`), as ArduPilot's
+        BRAKE, LOITER and LAND and PX4's LOITER and LAND hold their position."""
+        return self._mode in (Mode.HOLD, Mode.LAND) and not self._landed
+
+    def brake(self, vel_north_m_s: float, vel_east_m_s: float, yaw_rad: float) -> None:
+        """Tilt against the ground velocity: a deceleration of ``brake_gain_per_s`` per m/s, within
+        ``brake_max_tilt_rad`` (telemetry rate, while :attr:`brakes`)."""
+        gain = self.params["brake_gain_per_s"]
+        forward = math.cos(yaw_rad) * vel_north_m_s + math.sin(yaw_rad) * vel_east_m_s
+        right = -math.sin(yaw_rad) * vel_north_m_s + math.cos(yaw_rad) * vel_east_m_s
+        demand = gain * math.hypot(forward, right)
+        limit = GRAVITY_M_S2 * math.tan(self.params["brake_max_tilt_rad"])
+        scale = gain * (min(demand, limit) / demand if demand > 0.0 else 0.0)
+        # decelerating forward takes the nose up (pitch > 0), decelerating to the right a left roll
+        self._write_attitude(
+            -math.atan2(scale * right, GRAVITY_M_S2), math.atan2(scale * forward, GRAVITY_M_S2), 0.0
+        )
 
     def update(self, altitude_m: float, climb_rate_m_s: float, tilt_rad: float) -> None:
         """Advance the mode machine from the vehicle's state (telemetry rate)."""

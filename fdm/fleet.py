@@ -362,6 +362,13 @@ class Fleet:
                 vehicle.autopilot.mark_crashed()
             else:
                 vehicle.autopilot.update(altitude, -v_down, math.acos(max(-1.0, min(1.0, cos_tilt))))
+                if vehicle.autopilot.brakes:  # rare (hold, land): read what it needs directly
+                    fdm = vehicle.fdm
+                    vehicle.autopilot.brake(
+                        fdm["velocities/v-north-fps"] * FT,
+                        fdm["velocities/v-east-fps"] * FT,
+                        fdm["attitude/psi-rad"],
+                    )
             self._descent[i] = v_down
         if c.sensors_enabled and self._tick % self._gps_ticks == 0:
             _, vel, _, _, _ = self._read_state()

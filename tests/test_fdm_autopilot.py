@@ -129,3 +129,31 @@ def test_yaw_has_the_lowest_priority_so_big_yaw_steps_keep_altitude_and_level() 
             tilts.append(np.max(np.abs(truth.euler_rad[0, :2])))
     assert max(altitudes) < 1.05 and min(altitudes) > 0.8
     assert max(tilts) < np.radians(3.0)
+
+
+def _cruising_north(speed_m_s: float) -> Fleet:
+    """A vehicle at 1 m, pitched forward until it flies north at ``speed_m_s``."""
+    fleet = _hovering_fleet()
+    fleet.vehicles[0].autopilot.set_attitude_target(0.0, -0.2, 0.0, climb_rate_m_s=0.0)
+    while fleet.truth().vel_ned[0, 0] < speed_m_s:
+        fleet.advance(10)
+    return fleet
+
+
+@pytest.mark.parametrize("command", ["land", "hold"])
+def test_hold_and_land_brake_the_horizontal_drift(command: str) -> None:
+    """Like ArduPilot's BRAKE/LAND and PX4's LOITER/LAND: from 2 m/s the vehicle stops within about
+    v / brake_gain (1.3 m); levelled without braking, drag alone left it 2 m/s after the 2 s of a
+    1 m descent (9 m of drift in a GCS run)."""
+    fleet = _cruising_north(2.0)
+    start = fleet.truth().pos_ned[0, :2].copy()
+    autopilot = fleet.vehicles[0].autopilot
+    assert getattr(autopilot, command)().ok
+    fleet.advance(int(4.0 / fleet.physics_dt_s))
+    truth = fleet.truth()
+    assert np.linalg.norm(truth.pos_ned[0, :2] - start) < 2.0
+    assert np.linalg.norm(truth.vel_ned[0, :2]) < 0.15
+    if command == "land":
+        assert truth.modes[0] is Mode.DISARMED  # touched down and disarmed, upright
+    else:
+        assert truth.modes[0] is Mode.HOLD and abs(truth.altitude_m[0] - 1.0) < 0.15

@@ -133,6 +133,8 @@ def test_wind_and_turbulence_act_through_the_jsbsim_atmosphere() -> None:
     def drift(wind: WindConfig) -> np.ndarray:
         fleet = Fleet(1, FleetConfig(wind=wind))
         fleet.reset(np.array([[0.0, 0.0, -1.0]]), np.zeros(1), seed=2)
+        # flown level (HOLD would brake against the drift, as a real autopilot's position hold does)
+        fleet.vehicles[0].autopilot.set_attitude_target(0.0, 0.0, 0.0, climb_rate_m_s=0.0)
         fleet.advance(int(3.0 / fleet.physics_dt_s))
         return fleet.truth().pos_ned[0, :2]
 

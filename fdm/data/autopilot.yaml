@@ -20,3 +20,5 @@ climb_kp: 6.0               # m/s^2 per m/s
 climb_ki: 4.0
 land_speed_m_s: 0.5         # descent rate of LAND (Python side)
 takeoff_tolerance_m: 0.05   # TAKEOFF becomes HOLD within this of the target altitude
+brake_gain_per_s: 1.5       # HOLD and LAND in the air: deceleration (m/s^2) per m/s of ground speed (Python side)
+brake_max_tilt_rad: 0.35    # 20 deg, the braking tilt's limit
