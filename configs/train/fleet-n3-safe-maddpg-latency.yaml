@@ -3,7 +3,9 @@
 # steps (0 or 0.2 s) late, drawn per episode, and each vehicle observes the action it was last given
 # (the one still in flight under latency). fleet-n3-safe-maddpg loses most of its success to a
 # one-step delay (0.93 -> 0.24 in-process), which is what 100 ms of one-way link delay amounts to at
-# 5 Hz (docs/results-fleet.md).
+# 5 Hz (docs/results-fleet.md). The safety layer's braking term assumes 1 m/s^2 of closing
+# deceleration (2 in fleet-n3-safe-maddpg): under the delay a pair brakes later than it plans, and
+# with 2 m/s^2 the layer became infeasible at closing speeds of 3 m/s, metres too late.
 algorithm: safe-maddpg
 world: fleet
 env:
@@ -47,6 +49,6 @@ safety:
   learn_drift: true
   partner_actions: true
   margin: 0.2
-  braking_decel: 2.0
+  braking_decel: 1.0
 log_interval_episodes: 50
 checkpoint_interval_episodes: 200
