@@ -1,7 +1,8 @@
 # Safe-MADDPG in the 3D fleet world, N = 5, trained for flight through a ground station's links:
 # fleet-n5-safe-maddpg's settings (one shared actor, 6000 episodes), except that every episode
 # applies each action 0 or 1 policy steps (0 or 0.2 s) late, drawn per episode, and each vehicle
-# observes the action it was last given, as in fleet-n3-safe-maddpg-latency. See
+# observes the action it was last given, as in fleet-n3-safe-maddpg-latency, and the safety layer
+# keeps a braking distance for 1 m/s^2 of closing deceleration (fleet-n5-safe-maddpg has none). See
 # docs/results-fleet.md.
 algorithm: safe-maddpg
 world: fleet
@@ -47,5 +48,6 @@ safety:
   learn_drift: true
   partner_actions: true
   margin: 0.3
+  braking_decel: 1.0
 log_interval_episodes: 50
 checkpoint_interval_episodes: 200
