@@ -5,9 +5,10 @@ fleet, real sockets, the EKF, the mission's policy and the run directory it leav
 The shipped missions fly the trained latency models, and so do the tests of three-uav on both
 personalities as shipped, of a vehicle killed or never connected, and of Ctrl-C. The tests of link
 machinery (lossy links, MAVSDK, signing, OFFBOARD retry) and of five-uav fly the scripted
-controller. Through 20 % loss and 100 ms delay on PX4 the trained model failed 4 of 9 runs of the
-lossy test at 1.5x (a vehicle out of the fence, or 0.157 m apart). docs/results-fleet.md measures
-these policy figures instead."""
+controller: through 20 % loss and 100 ms delay the current N = 3 model completed 12 of 14 bench
+runs of three-uav at real time (a vehicle out of the fence, a pair 0.473 m apart), and the first
+N = 5 model once came 0.336 m close on five-uav in CI. docs/results-fleet.md measures these
+policy figures instead."""
 
 import dataclasses
 import json
@@ -95,8 +96,9 @@ def test_three_uav_mission_completes(personality: Personality, tmp_path: Path) -
 
 
 def test_five_uav_mission_completes(tmp_path: Path) -> None:
-    # the trained fleet-n5-safe-maddpg-latency came 0.336 m close here in one fresh-clone CI run
-    # (224 collisions per 1000 episodes in-process): a policy figure, measured in the docs
+    # the first fleet-n5-safe-maddpg-latency came 0.336 m close here in one fresh-clone CI run
+    # (224 collisions per 1000 episodes in-process; the current one: 130): a policy figure, measured
+    # in the docs
     mission = scripted(on_free_ports(load_mission(FIVE), Personality.ARDUPILOT))
     code, summary = fly_mission(mission, str(FIVE), tmp_path, show_table=False)
     assert code is ExitCode.SUCCESS
