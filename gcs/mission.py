@@ -160,7 +160,7 @@ class MissionConfig:
     cruise_alt_m: float = setting(1.0, gt=0.0)
     policy: str = AUTO_POLICY
     use_safety_layer: bool = True
-    latency_compensation: bool = True  # lead the policy's and the hold's positions by the round trip
+    latency_compensation: bool = True  # lead the policy's positions by each link's round trip
     control_hz: float = setting(10.0, gt=0.0, le=50.0)
     reach_radius_m: float = setting(0.3, gt=0.0)
     min_separation_m: float = setting(0.5, gt=0.0)

@@ -226,12 +226,12 @@ class Orchestrator:
         intervened = np.zeros(n, dtype=bool)
 
         self._advance_phases(now, pos)
-        led_pos = pos  # where each vehicle will be when a command sent now lands
-        if self.mission.latency_compensation:
-            led_pos = lead_positions(pos, vel, np.array([v.link.rtt_s for v in self.vehicles]))
         flying = [i for i, v in enumerate(self.vehicles) if v.phase is Phase.FLYING]
         if flying:
-            actions, intervened = self._actions(led_pos, vel, rates, euler, flying)
+            policy_pos = pos
+            if self.mission.latency_compensation:
+                policy_pos = lead_positions(pos, vel, np.array([v.link.rtt_s for v in self.vehicles]))
+            actions, intervened = self._actions(policy_pos, vel, rates, euler, flying)
             policy_sp = fleet_actions_to_setpoints(actions, -pos[:, 2], self.params)
             for i in flying:
                 setpoints[i] = (
@@ -244,7 +244,7 @@ class Orchestrator:
         for i, vehicle in enumerate(self.vehicles):
             if vehicle.phase in (Phase.ASCENDING, Phase.AT_CRUISE, Phase.HOVERING) and estimates[i].valid:
                 hold = self._hold_point(vehicle)
-                setpoints[i] = hold_setpoint(led_pos[i], vel[i], float(euler[i, 2]), hold)
+                setpoints[i] = hold_setpoint(pos[i], vel[i], float(euler[i, 2]), hold)
         for i, vehicle in enumerate(self.vehicles):
             if vehicle.phase.streams_setpoints:
                 thrust[i] = self._send_setpoint(vehicle, setpoints[i], euler[i], vel[i])

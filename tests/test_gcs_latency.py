@@ -12,10 +12,9 @@ import pytest
 
 from gcs.clock import MissionClock
 from gcs.estimator import VehicleEstimate
-from gcs.hold import hold_setpoint
 from gcs.link import RoundTripTimer
 from gcs.mission import load_mission
-from gcs.orchestrator import MAX_LATENCY_LEAD_S, FlightTick, Orchestrator, lead_positions
+from gcs.orchestrator import MAX_LATENCY_LEAD_S, Orchestrator, lead_positions
 from gcs.pace import VehiclePace
 from gcs.vehicle import Phase
 from uavnav.contract import FleetContractParams, fleet_obs_dim
@@ -156,32 +155,6 @@ def test_a_tick_leads_the_policy_and_safety_inputs_but_not_the_monitor(
     gap = float(np.linalg.norm(expected[1] - expected[0]))
     np.testing.assert_allclose(constraints, orchestrator.safety_distance_m - gap, atol=1e-9)
     np.testing.assert_allclose(orchestrator.min_separation, [2.0, 2.0])  # the raw estimates
-
-
-@pytest.mark.parametrize("compensate", [True, False])
-def test_the_hold_controller_brakes_for_where_the_vehicle_will_be(tmp_path: Path, compensate: bool) -> None:
-    """A vehicle that reached its target at 0.5 m/s: with the lead, the hover's PD law acts on the
-    position its setpoint will meet (0.3 s of round trip later), and brakes harder."""
-    text = MISSION + ("" if compensate else "latency_compensation: false\n")
-    mission = load_mission(write(tmp_path, text))
-    target = mission.target_ned(0)
-    vel = np.array([0.5, 0.0, 0.0])
-    vehicle = flying_vehicle(0, list(target), list(vel), 0.3)
-    vehicle.phase, vehicle.reached, vehicle.hover_started_s = Phase.HOVERING, True, 0.0
-    ticks: list[FlightTick] = []
-    orchestrator = Orchestrator(
-        mission,
-        [vehicle],
-        RecordingPolicy(),
-        None,
-        FleetContractParams(),
-        MissionClock(1.0),
-        on_tick=ticks.append,
-    )
-    orchestrator._tick(0.1)
-    seen = target + vel * 0.3 if compensate else target
-    np.testing.assert_allclose(ticks[0].setpoints[0], hold_setpoint(seen, vel, 0.0, target))
-    np.testing.assert_allclose(ticks[0].est_pos_ned[0], target)  # the log keeps the raw estimate
 
 
 class SequencePolicy(RecordingPolicy):
