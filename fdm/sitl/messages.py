@@ -12,10 +12,10 @@ from dataclasses import dataclass
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from fdm.autopilot import GRAVITY_M_S2
 from fdm.sitl.geo import GeoPoint, ned_to_geo
 
 M = mavlink
-GRAVITY = 9.80665
 SEA_LEVEL_PA = 101325.0
 SENSORS_PRESENT = (
     M.MAV_SYS_STATUS_SENSOR_3D_GYRO
@@ -232,7 +232,7 @@ class TelemetryBuilder:
         )  # fmt: skip
 
     def scaled_imu(self, s: Snapshot) -> mavlink.MAVLink_message:
-        a = np.clip(s.accel_body / GRAVITY * 1000, -32768, 32767).astype(int)
+        a = np.clip(s.accel_body / GRAVITY_M_S2 * 1000, -32768, 32767).astype(int)
         w = np.clip(s.rates_body * 1000, -32768, 32767).astype(int)
         m = np.clip(s.mag_body * 1000, -32768, 32767).astype(int)
         return self.codec.scaled_imu_encode(
