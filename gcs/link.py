@@ -119,6 +119,7 @@ class LinkCounters:
     foreign: int = 0
     subscriber_errors: int = 0
     sent: int = 0
+    acks_presumed: int = 0  # commands never acknowledged whose effect the HEARTBEAT showed
     sequence_known: bool = True
 
     @property
@@ -476,12 +477,21 @@ class MavlinkLink(TelemetryLink):
             if not self.clock.wait(waiter.event, deadline - self.clock.now()):
                 return None
 
-    def command_long(self, command: int, *params: float, retries: int | None = None) -> None:
+    def command_long(
+        self,
+        command: int,
+        *params: float,
+        retries: int | None = None,
+        done: Callable[[], bool] | None = None,
+    ) -> None:
         """Send COMMAND_LONG and wait for MAV_RESULT_ACCEPTED, retrying on silence (``retries``
         re-sends, the link's default unless given).
 
         IN_PROGRESS extends the wait; TEMPORARILY_REJECTED is retried; any other refusal raises
-        :class:`CommandError` at once, as does silence after every retry.
+        :class:`CommandError` at once, as does silence after every retry. A command whose effect
+        the vehicle reports (its HEARTBEAT shows the mode or the armed flag) passes ``done``: when
+        an ACK does not come but ``done()`` holds, the command took effect and its ACK was lost,
+        so it is not sent again.
         """
         name = command_name(command)
         with self.ack_wait(command) as waiter:
@@ -490,6 +500,9 @@ class MavlinkLink(TelemetryLink):
                 self.send_command(command, *params, confirmation=attempt)
                 ack = self.await_ack(waiter, self.ack_timeout_s)
                 if ack is None:
+                    if done is not None and done():
+                        self.counters.acks_presumed += 1
+                        return
                     last = f"was not acknowledged after {attempt + 1} tries"
                     continue
                 outcome = ack[0]
@@ -555,13 +568,13 @@ class MavlinkLink(TelemetryLink):
     # -- what the vehicle logic asks (the same on every link backend) ----------------------------------
 
     def set_mode(self, mode: ModeLike) -> None:
-        self.command_long(mavlink.MAV_CMD_DO_SET_MODE, *mode.params)
+        self.command_long(mavlink.MAV_CMD_DO_SET_MODE, *mode.params, done=lambda: self.in_mode(mode))
 
     def arm(self) -> None:
-        self.command_long(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+        self.command_long(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1, done=self.is_armed)
 
     def disarm(self) -> None:
-        self.command_long(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0)
+        self.command_long(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, done=lambda: not self.is_armed())
 
     def send_attitude(
         self, roll_rad: float, pitch_rad: float, yaw_rad: float, yaw_rate_rad_s: float, thrust: float

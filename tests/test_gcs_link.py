@@ -26,7 +26,8 @@ TimesyncAnswer = Callable[[int], list[tuple[float, int, int]]]
 class FakeVehicle:
     """A vehicle that heartbeats, drops the first ``drop_first`` commands, and answers the rest
     with ``result`` (SET_MESSAGE_INTERVAL with ``interval_result``). A TIMESYNC request's ``ts1``
-    goes to ``timesync``, which returns the replies to send as (delay s, tc1, ts1)."""
+    goes to ``timesync``, which returns the replies to send as (delay s, tc1, ts1). Every
+    ARM_DISARM it receives, answered or not, sets the armed flag of its HEARTBEAT."""
 
     def __init__(
         self,
@@ -49,6 +50,7 @@ class FakeVehicle:
         self.heartbeats_from_gcs = 0
         self.timesync = timesync
         self.timesync_requests = 0
+        self.armed = False
         self._replies: list[tuple[float, int, int]] = []  # (due, tc1, ts1)
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
@@ -58,8 +60,9 @@ class FakeVehicle:
         next_heartbeat = 0.0
         while not self._stop.is_set():
             if time.monotonic() >= next_heartbeat:
+                base_mode = mavlink.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0
                 self.conn.mav.heartbeat_send(
-                    mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, 0, 0, 3
+                    mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, base_mode, 0, 3
                 )
                 next_heartbeat = time.monotonic() + 0.1
             self._send_due_replies()
@@ -79,6 +82,8 @@ class FakeVehicle:
                 self.data_streams.append(msg.req_stream_id)
             elif kind == "COMMAND_LONG":
                 self.commands.append((msg.command, msg.confirmation))
+                if msg.command == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
+                    self.armed = msg.param1 == 1
                 if len(self.commands) <= self.drop_first:
                     continue
                 is_interval = msg.command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL
@@ -153,6 +158,23 @@ def test_silence_fails_after_every_retry(port: int, tmp_path: Path) -> None:
         with pytest.raises(CommandError, match="not acknowledged after 3 tries"):
             link.command_long(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
         assert [c for _, c in vehicle.commands] == [0, 1, 2]
+    finally:
+        link.close()
+        vehicle.close()
+
+
+def test_an_arm_whose_acks_are_lost_ends_when_the_heartbeat_shows_it_armed(port: int, tmp_path: Path) -> None:
+    vehicle = FakeVehicle(port, drop_first=100)
+    link = open_link(port, tmp_path, retries=8)
+    try:
+        link.wait_heartbeat(3.0)
+        link.arm()
+        assert link.is_armed()
+        assert 1 <= len(vehicle.commands) < 9
+        assert link.counters.acks_presumed == 1
+        link.disarm()
+        assert not link.is_armed()
+        assert link.counters.acks_presumed == 2
     finally:
         link.close()
         vehicle.close()

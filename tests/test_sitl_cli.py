@@ -30,12 +30,16 @@ def test_prints_endpoints_answers_and_stops_on_sigterm() -> None:
         assert conn.target_system == 3
         gpi = conn.recv_match(type="GLOBAL_POSITION_INT", blocking=True, timeout=5)
         assert abs(gpi.lat / 1e7 - 52.0) < 1e-3 and abs(gpi.lon / 1e7 - 4.3) < 1e-3
+        conn.mav.command_long_send(3, 1, mavutil.mavlink.MAV_CMD_GET_HOME_POSITION, 0, 0, 0, 0, 0, 0, 0, 0)
+        assert conn.recv_match(type="COMMAND_ACK", blocking=True, timeout=5) is not None
         conn.close()
         time.sleep(0.2)
         proc.send_signal(signal.SIGTERM)
         _, err = proc.communicate(timeout=10)
         assert proc.returncode == 0, err
         assert "stopped" in err and "Traceback" not in err
+        report = [line for line in err.splitlines() if line.startswith("uavnav sitl: sysid=3 ")]
+        assert len(report) == 1 and "commands_in=1 acks_out=1 tx_dropped=0" in report[0], err
     finally:
         if proc.poll() is None:
             proc.kill()

@@ -22,7 +22,7 @@ _IFLAG_SIGNED = 0x01
 
 @dataclass
 class LinkCounters:
-    """What one endpoint received and threw away; all monotonically increasing."""
+    """What one endpoint received, threw away and answered; all monotonically increasing."""
 
     frames: int = 0
     garbage_bytes: int = 0
@@ -33,6 +33,7 @@ class LinkCounters:
     unsigned_rejected: int = 0
     bad_signature: int = 0
     replayed: int = 0
+    acks_sent: int = 0  # COMMAND_ACKs handed to the transport
     tx_errors: int = 0  # outgoing messages dropped because a field could not be encoded
     internal_errors: int = 0  # periodic updates of this vehicle that failed (the others carry on)
     by_type: dict[str, int] = field(default_factory=dict)

@@ -251,6 +251,7 @@ class VehicleLink:
 
     def _ack(self, msg: mavlink.MAVLink_message, command: int, result: int, result_param2: int = 0) -> None:
         header = msg.get_header()
+        self.counters.acks_sent += 1
         self.send(
             self.codec.command_ack_encode(
                 command, result, 0, result_param2, header.srcSystem, header.srcComponent

@@ -375,6 +375,19 @@ class SitlFleet:
     def counters(self) -> list[dict[str, int]]:
         return [link.counters.as_dict() for link in self.links]
 
+    def link_report(self) -> list[str]:
+        """One line per vehicle: what its endpoint received, answered and could not send."""
+        lines = []
+        for link, transport in zip(self.links, self.transports, strict=False):
+            c = link.counters
+            handler_errors = c.by_type.get("handler_error", 0)
+            lines.append(
+                f"sysid={link.sysid} frames_in={c.frames} commands_in={c.by_type.get('COMMAND_LONG', 0)} "
+                f"acks_out={c.acks_sent} tx_dropped={transport.tx_dropped} tx_errors={c.tx_errors} "
+                f"handler_errors={handler_errors} bad_crc={c.bad_crc} internal_errors={c.internal_errors}"
+            )
+        return lines
+
     @property
     def sim_time_s(self) -> float:
         return self.fleet.time_s

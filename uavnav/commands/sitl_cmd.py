@@ -156,6 +156,9 @@ def _run(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         pass
     finally:
+        report = sitl.link_report()
         sitl.stop()
+    for line in report:
+        print(f"uavnav sitl: {line}", file=sys.stderr)
     print("uavnav sitl: stopped", file=sys.stderr)
     return 0
