@@ -162,6 +162,7 @@ class MissionConfig:
     use_safety_layer: bool = True
     latency_compensation: bool = True  # lead the policy's positions by each link's round trip
     control_hz: float = setting(10.0, gt=0.0, le=50.0)
+    policy_hz: float | None = setting(None, gt=0.0, le=50.0)  # None: the rate the model was trained at
     reach_radius_m: float = setting(0.3, gt=0.0)
     min_separation_m: float = setting(0.5, gt=0.0)
     geofence: GeofenceConfig = GeofenceConfig()

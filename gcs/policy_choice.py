@@ -9,9 +9,10 @@ Any other value goes to :func:`uavnav.policy.load_model` (a shipped name, a chec
 scripted heading controller ``fleet-n{N}-scripted``). The model's observation/action spec must match
 the mission (world, agent count, layout, cruise altitude), via :func:`uavnav.contract.check_spec`.
 
-A trained model acts at the rate it was trained at (its config's ``env.control_hz``): the control
-loop runs at the mission's ``control_hz``, which must be a whole multiple of it, and between two
-policy steps the actions are held, as the training world held them. Its safety layer keeps the
+A trained model acts at the rate it was trained at (its config's ``env.control_hz``), or at the
+mission's ``policy_hz`` when it sets one: the control loop runs at the mission's ``control_hz``,
+which must be a whole multiple of it, and between two policy steps the actions are held, as the
+training world held them. Its safety layer keeps the
 separation it was trained to keep (``collision_distance_m + safety_margin_m`` of its world), and
 never less than the mission's ``min_separation_m``.
 """
@@ -81,7 +82,9 @@ def choose_policy(mission: MissionConfig, source: str) -> ChosenPolicy:
         algorithm=model.algorithm,
         model=model,
         params=params,
-        ticks_per_action=_ticks_per_action(mission.control_hz, trained_env.get("control_hz"), name, source),
+        ticks_per_action=_ticks_per_action(
+            mission.control_hz, mission.policy_hz or trained_env.get("control_hz"), name, source
+        ),
         trained_safety_distance_m=float(
             trained_env.get("collision_distance_m", 0.0) + trained_env.get("safety_margin_m", 0.0)
         ),
@@ -89,13 +92,13 @@ def choose_policy(mission: MissionConfig, source: str) -> ChosenPolicy:
     )
 
 
-def _ticks_per_action(control_hz: float, trained_hz: float | None, name: str, source: str) -> int:
-    if trained_hz is None:
+def _ticks_per_action(control_hz: float, policy_hz: float | None, name: str, source: str) -> int:
+    if policy_hz is None:
         return 1
-    ratio = control_hz / float(trained_hz)
+    ratio = control_hz / float(policy_hz)
     if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
         raise UserError(
             f"{source}: key 'control_hz': {control_hz:g} Hz is not a whole multiple of the "
-            f"{float(trained_hz):g} Hz policy {name} was trained at"
+            f"{float(policy_hz):g} Hz policy rate of {name} (its training rate unless 'policy_hz' sets one)"
         )
     return round(ratio)

@@ -5,9 +5,9 @@ fleet, real sockets, the EKF, the mission's policy and the run directory it leav
 The shipped missions fly the trained latency models, and so do the tests of three-uav on both
 personalities as shipped, of a vehicle killed or never connected, and of Ctrl-C. The tests of link
 machinery (lossy links, MAVSDK, signing, OFFBOARD retry) and of five-uav fly the scripted
-controller: through 20 % loss and 100 ms delay the current N = 3 model completed 12 of 14 bench
-runs of three-uav at real time (a vehicle out of the fence, a pair 0.473 m apart), and the first
-N = 5 model once came 0.336 m close on five-uav in CI. docs/results-fleet.md measures these
+controller: through 20 % loss and 100 ms delay the current N = 3 model completed 24 of 29 bench
+runs of three-uav at real time (vehicles out of the fence, pairs as close as 0.057 m), and the
+first N = 5 model once came 0.336 m close on five-uav in CI. docs/results-fleet.md measures these
 policy figures instead."""
 
 import dataclasses

@@ -199,6 +199,21 @@ def test_a_trained_model_acts_at_its_training_rate(tmp_path: Path) -> None:
         choose_policy(load_mission(path), str(path))
 
 
+def test_policy_hz_sets_the_rate_a_trained_model_acts_at(tmp_path: Path) -> None:
+    from gcs.policy_choice import choose_policy
+    from uavnav.errors import UserError
+
+    path = write(tmp_path, THREE_VEHICLES + "control_hz: 10\npolicy_hz: 10\n")
+    assert choose_policy(load_mission(path), str(path)).ticks_per_action == 1
+    path = write(tmp_path, THREE_VEHICLES + "control_hz: 10\npolicy_hz: 4\n")
+    not_a_multiple = r"key 'control_hz': 10 Hz is not a whole multiple of the 4 Hz policy"
+    with pytest.raises(UserError, match=not_a_multiple):
+        choose_policy(load_mission(path), str(path))
+    path = write(tmp_path, THREE_VEHICLES + "policy_hz: 0\n")
+    with pytest.raises(ConfigError, match=r"key 'policy_hz'.*> 0"):
+        load_mission(path)
+
+
 def test_auto_flies_the_model_trained_for_link_latency_and_feeds_it_its_last_actions(tmp_path: Path) -> None:
     from gcs.policy_choice import choose_policy
     from uavnav.policy import list_models

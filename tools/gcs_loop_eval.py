@@ -22,7 +22,7 @@ world's own end-of-episode success is also printed). Prints per-episode lines an
 ``--json``, one object of figures.
 
     python tools/gcs_loop_eval.py --model fleet-n3-safe-maddpg --episodes 30 --speedup 2 [--json]
-        [--personality px4] [--loss 0.2 --delay-ms 100]
+        [--personality px4] [--loss 0.2 --delay-ms 100] [--policy-hz 10]
 """
 
 import argparse
@@ -95,6 +95,7 @@ def mission_text(
     fence_margin_m: float,
     latency_compensation: bool,
     sitl_endpoint: str | None,
+    policy_hz: float | None = None,
 ) -> str:
     vehicles = [
         {
@@ -120,6 +121,8 @@ def mission_text(
         "timeouts": {"reach_s": world.episode_length / world.control_hz, "hover_s": 0.5},
         "vehicles": vehicles,
     }
+    if policy_hz is not None:
+        mission["policy_hz"] = policy_hz
     if sitl_endpoint is not None:
         mission["sitl"] = {"endpoint": sitl_endpoint}
     return yaml.safe_dump(mission, sort_keys=False)
@@ -132,6 +135,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=7)
     parser.add_argument("--speedup", type=float, default=2.0, help="SITL speedup of the GCS runs")
     parser.add_argument("--control-hz", type=float, default=10.0, help="the GCS control loop's rate")
+    parser.add_argument(
+        "--policy-hz",
+        type=float,
+        default=None,
+        help="the missions' policy_hz: the rate the GCS runs the policy at (default: its training rate)",
+    )
     parser.add_argument(
         "--fence-margin",
         type=float,
@@ -176,6 +185,7 @@ def main(argv: list[str] | None = None) -> int:
                 args.fence_margin,
                 not args.no_latency_compensation,
                 endpoint,
+                args.policy_hz,
             )
         )
         mission = load_mission(path)
@@ -209,6 +219,7 @@ def main(argv: list[str] | None = None) -> int:
         "seed": args.seed,
         "speedup": args.speedup,
         "control_hz": args.control_hz,
+        "policy_hz": args.policy_hz,
         "fence_margin_m": args.fence_margin,
         "personality": args.personality,
         "loss": args.loss,
