@@ -104,6 +104,33 @@ def test_ekf_observations_see_the_estimate_while_rewards_stay_on_the_truth() -> 
     assert 0.0 < position_error_m.max() < 1.0  # the estimate: close to the truth, never equal to it
 
 
+def test_the_in_process_ekf_fuses_gps_fixes_at_the_fleets_latency_as_the_missions_do() -> None:
+    from fdm import Fleet
+    from gcs.ekf import EkfNoise
+    from gcs.estimated_fleet import EstimatedFleet
+    from uavnav.commands.fleet_backends import fleet_config_for, make_inprocess_fleet
+    from uavnav.envs.fleet import FleetEnv, FleetEnvConfig
+
+    config = FleetEnvConfig(num_agents=2, control_hz=5.0, episode_length=8, sensors=True, observations="ekf")
+    fleet_config = fleet_config_for(config)
+    assert fleet_config.sensors.gps_latency_s > 0.0
+
+    def estimates(backend: object) -> np.ndarray:
+        env = FleetEnv(config, backend)
+        env.reset(seed=3)
+        for _ in range(config.episode_length):
+            env.step(np.array([[[1.0, 0.2], [1.0, -0.2]]], dtype=np.float32))
+        return env.state.estimate.pos_ned
+
+    def with_latency(latency_s: float) -> EstimatedFleet:
+        noise = EkfNoise(gps_latency_s=latency_s)
+        return EstimatedFleet(Fleet(2, fleet_config), config.control_hz, config.telemetry_hz, noise)
+
+    built = estimates(make_inprocess_fleet(config))
+    np.testing.assert_array_equal(built, estimates(with_latency(fleet_config.sensors.gps_latency_s)))
+    assert not np.allclose(built, estimates(with_latency(0.0)))
+
+
 def test_ekf_observations_need_the_sensors(tmp_path: Path, capsys) -> None:
     config = tmp_path / "bad.yaml"
     config.write_text("algorithm: maddpg\nworld: fleet\nenv: {observations: ekf}\n", encoding="utf-8")

@@ -40,9 +40,12 @@ def make_inprocess_fleet(config: Any) -> Any:
         raise ConfigError(f"fleet world: {error}") from None
     if config.observations != "ekf":
         return fleet
+    from gcs.ekf import EkfNoise
     from gcs.estimated_fleet import EstimatedFleet
 
-    return EstimatedFleet(fleet, config.control_hz, config.telemetry_hz)
+    # the fixes' age is known to the estimator, as the shipped missions tell the GCS (ekf.gps_latency_s)
+    noise = EkfNoise(gps_latency_s=fleet_config.sensors.gps_latency_s)
+    return EstimatedFleet(fleet, config.control_hz, config.telemetry_hz, noise)
 
 
 def make_mavlink_fleet(config: Any, urls: list[str]) -> Any:
