@@ -12,9 +12,9 @@ the mission (world, agent count, layout, cruise altitude), via :func:`uavnav.con
 A trained model acts at the rate it was trained at (its config's ``env.control_hz``), or at the
 mission's ``policy_hz`` when it sets one: the control loop runs at the mission's ``control_hz``,
 which must be a whole multiple of it, and between two policy steps the actions are held, as the
-training world held them. Its safety layer keeps the
-separation it was trained to keep (``collision_distance_m + safety_margin_m`` of its world), and
-never less than the mission's ``min_separation_m``.
+training world held them. Its safety layer keeps the separation it was trained to keep
+(``collision_distance_m + safety_margin_m`` of its world), and never less than the mission's
+``min_separation_m``.
 """
 
 import dataclasses
