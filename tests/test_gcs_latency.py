@@ -238,7 +238,7 @@ def shown_vehicle(index: int, rtt_s: float) -> types.SimpleNamespace:
     estimator = types.SimpleNamespace(
         truth=lambda: None, horizontal_rmse_m=lambda: None, gps_rejected=0, scoring=False, pace=VehiclePace()
     )
-    counters = types.SimpleNamespace(quality=0.9)
+    counters = types.SimpleNamespace(quality=0.9, acks_presumed=0)
     return types.SimpleNamespace(
         index=index,
         name=f"v{index}",
