@@ -1,5 +1,6 @@
 """Position hold around a point from the EKF estimate: level-ish attitude setpoints for phases the
-policy does not fly (ascent above the spawn point, hover at the target, waiting for the fleet).
+policy does not fly (ascent above the spawn point, hover at the target, waiting for the fleet),
+and the hard stop of the GCS's guard (:mod:`gcs.guard`).
 
 A PD law on position gives a horizontal acceleration demand, limited by a tilt bound, rotated into
 the body frame by the estimated yaw and turned into roll/pitch by small-angle flight mechanics
@@ -15,6 +16,7 @@ from uavnav.backend import AttitudeSetpoints
 
 KP_PER_S2 = 1.2
 KD_PER_S = 1.8
+BRAKE_GAIN_PER_S = 4.0  # brake_setpoint: the demand -4 v saturates the tilt bound above 0.66 m/s
 MAX_TILT_RAD = math.radians(15.0)
 ALT_GAIN_PER_S = 1.5
 MAX_CLIMB_M_S = 1.0
@@ -25,6 +27,20 @@ def hold_setpoint(
 ) -> tuple[float, float, float, float]:
     """(roll, pitch, yaw rate, climb rate) that bring one vehicle to ``hold_ned`` and keep it there."""
     accel_ne = KP_PER_S2 * (hold_ned[:2] - pos_ned[:2]) - KD_PER_S * vel_ned[:2]
+    return (*tilt_for(accel_ne, yaw_rad), 0.0, climb_towards(pos_ned, hold_ned))
+
+
+def brake_setpoint(
+    pos_ned: np.ndarray, vel_ned: np.ndarray, yaw_rad: float, hold_ned: np.ndarray
+) -> tuple[float, float, float, float]:
+    """(roll, pitch, yaw rate, climb rate) that stop one vehicle's horizontal motion as fast as the
+    tilt bound allows, with no pull back to a point; the height held at ``hold_ned``'s."""
+    accel_ne = -BRAKE_GAIN_PER_S * vel_ned[:2]
+    return (*tilt_for(accel_ne, yaw_rad), 0.0, climb_towards(pos_ned, hold_ned))
+
+
+def tilt_for(accel_ne: np.ndarray, yaw_rad: float) -> tuple[float, float]:
+    """(roll, pitch) for a horizontal acceleration demand (north, east), limited to the tilt bound."""
     limit = GRAVITY_M_S2 * math.tan(MAX_TILT_RAD)
     norm = float(np.linalg.norm(accel_ne))
     if norm > limit:
@@ -32,10 +48,11 @@ def hold_setpoint(
     cos_yaw, sin_yaw = math.cos(yaw_rad), math.sin(yaw_rad)
     forward = cos_yaw * accel_ne[0] + sin_yaw * accel_ne[1]
     right = -sin_yaw * accel_ne[0] + cos_yaw * accel_ne[1]
-    pitch = -math.atan2(forward, GRAVITY_M_S2)
-    roll = math.atan2(right, GRAVITY_M_S2)
-    climb = float(np.clip(ALT_GAIN_PER_S * (pos_ned[2] - hold_ned[2]), -MAX_CLIMB_M_S, MAX_CLIMB_M_S))
-    return roll, pitch, 0.0, climb
+    return math.atan2(right, GRAVITY_M_S2), -math.atan2(forward, GRAVITY_M_S2)
+
+
+def climb_towards(pos_ned: np.ndarray, hold_ned: np.ndarray) -> float:
+    return float(np.clip(ALT_GAIN_PER_S * (pos_ned[2] - hold_ned[2]), -MAX_CLIMB_M_S, MAX_CLIMB_M_S))
 
 
 def as_setpoints(rows: list[tuple[float, float, float, float]]) -> AttitudeSetpoints:

@@ -130,6 +130,16 @@ class TimeoutsConfig:
 
 
 @dataclasses.dataclass(frozen=True)
+class GuardConfig:
+    """The GCS's last-resort brake under the policy (:mod:`gcs.guard`)."""
+
+    enabled: bool = True
+    buffer_m: float = setting(0.3, ge=0.0)  # a predicted path keeps min_separation_m plus this
+    fence_margin_m: float = setting(0.5, ge=0.0)  # a stopping point keeps this far inside the fence
+    decel_m_s2: float = setting(2.0, gt=0.0)  # the braking the prediction assumes
+
+
+@dataclasses.dataclass(frozen=True)
 class EkfConfig:
     """Estimator settings that depend on the vehicles' sensors."""
 
@@ -168,6 +178,7 @@ class MissionConfig:
     geofence: GeofenceConfig = GeofenceConfig()
     timeouts: TimeoutsConfig = TimeoutsConfig()
     ekf: EkfConfig = EkfConfig()
+    guard: GuardConfig = GuardConfig()
     end_action: EndAction = EndAction.LAND
     signing_key: str | None = None
     sitl: SitlConfig | None = None

@@ -14,6 +14,7 @@ import sys
 import tempfile
 from pathlib import Path
 
+from gcs.guard import GUARD_CAUSES
 from gcs.lossy_proxy import LossyLinks
 from gcs.mission import Personality, SitlConfig, load_mission, local_sitl_endpoint
 from gcs.mission_run import fly_mission
@@ -63,6 +64,8 @@ def main(argv: list[str] | None = None) -> int:
         "max_ekf_horizontal_rmse_m": max((v["ekf_horizontal_rmse_m"] or 0.0) for v in vehicles),
         "late_tick_fraction": summary["late_tick_fraction"],
         "control_ticks": summary["control_ticks"],
+        "max_time_to_target_s": max((v["time_to_target_s"] or 0.0) for v in vehicles),
+        "guard_holds": {cause: sum(v["guard_holds"][cause] for v in vehicles) for cause in GUARD_CAUSES},
         "run_directory": str(out),
     }
     if args.json:

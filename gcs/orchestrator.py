@@ -21,7 +21,8 @@ from typing import Any, Protocol
 import numpy as np
 
 from gcs.clock import MissionClock
-from gcs.hold import hold_setpoint
+from gcs.guard import ATTITUDE_RESPONSE_S, MIN_HOLD_S, RELEASE_SPEED_M_S, GuardLimits, threats
+from gcs.hold import brake_setpoint, hold_setpoint
 from gcs.mission import EndAction, MissionConfig
 from gcs.outcome import ExitCode, mission_exit_code
 from gcs.vehicle import Phase, Vehicle
@@ -44,9 +45,13 @@ def lead_positions(pos_ned: np.ndarray, vel_ned: np.ndarray, rtt_s: np.ndarray) 
     vehicle will be when its command lands. The lead is capped at :data:`MAX_LATENCY_LEAD_S` and is
     zero for a link whose round trip is unknown (NaN) or negative.
     """
+    return pos_ned + vel_ned * bounded_round_trips(rtt_s)[:, None]
+
+
+def bounded_round_trips(rtt_s: np.ndarray) -> np.ndarray:
+    """Each link's round trip (N,) capped at :data:`MAX_LATENCY_LEAD_S`; 0 where unknown (NaN)."""
     rtt = np.asarray(rtt_s, dtype=np.float64)
-    lead = np.where(np.isfinite(rtt), np.clip(rtt, 0.0, MAX_LATENCY_LEAD_S), 0.0)
-    return pos_ned + vel_ned * lead[:, None]
+    return np.where(np.isfinite(rtt), np.clip(rtt, 0.0, MAX_LATENCY_LEAD_S), 0.0)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -144,6 +149,17 @@ class Orchestrator:
         # and a trained fleet flew out of the fence around it)
         self._last_pos = self.targets.copy()
         self._end_started: set[int] = set()
+        guard = mission.guard
+        reach = np.abs(self.targets[:, :2]) + mission.reach_radius_m  # targets near the fence stay reachable
+        self.guard_limits = (
+            GuardLimits(
+                distance_m=mission.min_separation_m + guard.buffer_m,
+                decel_m_s2=guard.decel_m_s2,
+                fence_half_width_m=np.maximum(mission.geofence.half_width_m - guard.fence_margin_m, reach),
+            )
+            if guard.enabled
+            else None
+        )
 
     # -- the mission ------------------------------------------------------------------------------
 
@@ -241,6 +257,7 @@ class Orchestrator:
                     policy_sp.climb_rate_m_s[i],
                 )
             self.interventions += int(intervened[flying].sum())
+        self._guard(now, pos, vel, euler, setpoints)
         for i, vehicle in enumerate(self.vehicles):
             if vehicle.phase in (Phase.ASCENDING, Phase.AT_CRUISE, Phase.HOVERING) and estimates[i].valid:
                 hold = self._hold_point(vehicle)
@@ -270,6 +287,46 @@ class Orchestrator:
                     np.array([v.reached for v in self.vehicles]),
                 )
             )
+
+    def _guard(
+        self, now: float, pos: np.ndarray, vel: np.ndarray, euler: np.ndarray, setpoints: np.ndarray
+    ) -> None:
+        """The last-resort brake (:mod:`gcs.guard`): a flying vehicle about to lose separation or
+        leave the fence is stopped and held, in place of its policy's setpoints, until it is clear."""
+        flying = np.array([v.phase is Phase.FLYING for v in self.vehicles])
+        for vehicle in self.vehicles:
+            if vehicle.phase is not Phase.FLYING:
+                vehicle.guard_hold_ned = None
+        if self.guard_limits is None or not flying.any():
+            return
+        airborne = np.array([v.phase.airborne or v.phase is Phase.LOST for v in self.vehicles])
+        lost = np.array([v.phase is Phase.LOST for v in self.vehicles])
+        moving = np.where(lost[:, None], 0.0, vel)  # a lost vehicle's last estimate is an obstacle
+        rtt = np.array([v.link.rtt_s for v in self.vehicles])
+        reaction = bounded_round_trips(rtt) + self.period_s + ATTITUDE_RESPONSE_S
+        separation, fence = threats(pos, moving, euler, reaction, flying, airborne, self.guard_limits)
+        for i, vehicle in enumerate(self.vehicles):
+            if not flying[i]:
+                continue
+            threatened = bool(separation[i] or fence[i])
+            slow = float(np.linalg.norm(vel[i, :2])) < RELEASE_SPEED_M_S
+            if vehicle.guard_hold_ned is None and threatened:
+                vehicle.guard_hold_ned = np.array([pos[i, 0], pos[i, 1], -self.mission.cruise_alt_m])
+                vehicle.guard_started_s = now
+                vehicle.guard_holds["separation" if separation[i] else "fence"] += 1
+            elif vehicle.guard_hold_ned is not None and not threatened and slow:
+                assert vehicle.guard_started_s is not None
+                if now - vehicle.guard_started_s >= MIN_HOLD_S:
+                    vehicle.guard_hold_ned = None
+            if vehicle.guard_hold_ned is None:
+                continue
+            if slow:
+                setpoints[i] = hold_setpoint(pos[i], vel[i], float(euler[i, 2]), vehicle.guard_hold_ned)
+            else:  # stop first, then hold where it came to rest
+                vehicle.guard_hold_ned[:2] = pos[i, :2]
+                setpoints[i] = brake_setpoint(pos[i], vel[i], float(euler[i, 2]), vehicle.guard_hold_ned)
+            if self._held_actions is not None:  # what the policy sees it was last given: level
+                self._held_actions[i] = 0.0
 
     def _hold_point(self, vehicle: Vehicle) -> np.ndarray:
         if vehicle.phase is Phase.HOVERING:

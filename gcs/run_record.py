@@ -90,6 +90,7 @@ def vehicle_summary(vehicle: Vehicle, result: MissionResult) -> dict[str, Any]:
         "autopilot": None if vehicle.conventions is None else vehicle.conventions.autopilot.value,
         "gps_fixes_rejected": vehicle.estimator.gps_rejected,
         "acks_presumed": vehicle.link.counters.acks_presumed,
+        "guard_holds": dict(vehicle.guard_holds),  # gcs.guard: times its brake took over, by cause
         "link_quality": _finite_or_none(vehicle.link.counters.quality, 3),
         "link_rtt_ms": _finite_or_none(vehicle.link.rtt_s * 1000, 1),  # mission ms, TIMESYNC median
         "stream_fallbacks": vehicle.stream_fallbacks,

@@ -17,6 +17,7 @@ from gcs.conventions import ArduPilotConventions, Conventions, Px4Conventions, c
 from gcs.ekf import EkfNoise
 from gcs.estimator import VehicleEstimate, VehicleEstimator
 from gcs.geo import GeoOrigin
+from gcs.guard import GUARD_CAUSES
 from gcs.link import CommandError, LinkError, MavlinkLink, mavlink
 from gcs.mavsdk_link import MavsdkLink
 from gcs.mission import LinkBackend, TimeoutsConfig
@@ -116,6 +117,9 @@ class Vehicle:
         self.ascent_started_s: float | None = None
         self.hover_started_s: float | None = None
         self.fence_violated = False
+        self.guard_hold_ned: np.ndarray | None = None  # set while the guard (gcs.guard) holds it
+        self.guard_started_s: float | None = None
+        self.guard_holds = dict.fromkeys(GUARD_CAUSES, 0)  # how often the guard took over, and why
         self.target_error_at_end_m: float | None = None
         self.stream_fallbacks: list[str] = []
         self._worker: threading.Thread | None = None

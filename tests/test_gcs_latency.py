@@ -9,9 +9,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from gcs_fakes import flying_vehicle
 
 from gcs.clock import MissionClock
 from gcs.estimator import VehicleEstimate
+from gcs.guard import GUARD_CAUSES
 from gcs.link import RoundTripTimer
 from gcs.mission import load_mission
 from gcs.orchestrator import MAX_LATENCY_LEAD_S, Orchestrator, lead_positions
@@ -106,25 +108,6 @@ class RecordingSafety:
     def correct(self, obs: np.ndarray, constraints: np.ndarray, actions: np.ndarray) -> object:
         self.constraints.append(constraints.copy())
         return types.SimpleNamespace(actions=actions, intervened=np.zeros(len(actions), dtype=bool))
-
-
-def flying_vehicle(index: int, pos: list[float], vel: list[float], rtt_s: float) -> types.SimpleNamespace:
-    """Just what a control tick reads of a vehicle in the FLYING phase (no conventions: no sends)."""
-    estimate = VehicleEstimate(True, np.array(pos), np.array(vel), np.zeros(3), np.zeros(3), np.zeros(3))
-    estimator = types.SimpleNamespace(estimate=lambda: estimate, truth=lambda: None, scoring=False)
-    link = types.SimpleNamespace(rtt_s=rtt_s, silence_s=lambda: 0.0)
-    return types.SimpleNamespace(
-        index=index,
-        name=f"v{index}",
-        phase=Phase.FLYING,
-        estimator=estimator,
-        link=link,
-        last_estimate=None,
-        conventions=None,
-        reached=False,
-        fence_violated=False,
-        failure=None,
-    )
 
 
 @pytest.mark.parametrize("compensate", [True, False])
@@ -253,6 +236,7 @@ def shown_vehicle(index: int, rtt_s: float) -> types.SimpleNamespace:
         failure=None,
         conventions=None,
         stream_fallbacks=[],
+        guard_holds=dict.fromkeys(GUARD_CAUSES, 0),
     )
 
 

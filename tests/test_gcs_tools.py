@@ -29,6 +29,7 @@ def test_the_loop_eval_flies_episode_after_episode_through_lossy_px4_links(tmp_p
     assert sum(figures["gcs_exit_code_counts"].values()) == 2
     assert 0.0 <= figures["gcs_all_reached_rate"] <= 1.0
     assert 0.5 < figures["gcs_min_vehicle_clock_pace"] <= 1.05
+    assert figures["guard"] and set(figures["gcs_guard_holds"]) == {"separation", "fence"}
     assert sorted(p.name for p in tmp_path.glob("episode-*.yaml")) == ["episode-7.yaml", "episode-8.yaml"]
 
 
@@ -41,4 +42,5 @@ def test_the_mission_bench_prints_the_issue_figures(tmp_path: Path) -> None:
     figures = json.loads(result.stdout)
     assert result.returncode == figures["exit_code"] == 0, result.stderr[-2000:]
     assert figures["all_reached"] and not figures["separation_violation"]
+    assert all(isinstance(count, int) for count in figures["guard_holds"].values())
     assert (tmp_path / "summary.json").is_file()

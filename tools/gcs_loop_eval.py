@@ -39,6 +39,7 @@ import torch
 import yaml
 
 from fdm.config import default_fleet_config
+from gcs.guard import GUARD_CAUSES
 from gcs.lossy_proxy import LossyLinks
 from gcs.mission import Personality, load_mission, local_sitl_endpoint
 from gcs.mission_run import fly_mission
@@ -96,6 +97,7 @@ def mission_text(
     latency_compensation: bool,
     sitl_endpoint: str | None,
     policy_hz: float | None = None,
+    guard: bool = True,
 ) -> str:
     vehicles = [
         {
@@ -123,6 +125,8 @@ def mission_text(
     }
     if policy_hz is not None:
         mission["policy_hz"] = policy_hz
+    if not guard:
+        mission["guard"] = {"enabled": False}
     if sitl_endpoint is not None:
         mission["sitl"] = {"endpoint": sitl_endpoint}
     return yaml.safe_dump(mission, sort_keys=False)
@@ -155,6 +159,9 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="missions with latency_compensation: false (no lead of the policy's positions)",
     )
+    parser.add_argument(
+        "--no-guard", action="store_true", help="missions with guard: {enabled: false} (no last-resort brake)"
+    )
     parser.add_argument("--port", type=int, default=None, help="vehicle 0's SITL port (default: the SITL's)")
     parser.add_argument("--out", type=Path, default=None, help="where the GCS run directories go")
     parser.add_argument("--json", action="store_true")
@@ -186,6 +193,7 @@ def main(argv: list[str] | None = None) -> int:
                 not args.no_latency_compensation,
                 endpoint,
                 args.policy_hz,
+                not args.no_guard,
             )
         )
         mission = load_mission(path)
@@ -204,6 +212,9 @@ def main(argv: list[str] | None = None) -> int:
             "exit_code": int(code),
             "min_separation_m": summary["min_separation_m"],
             "late_tick_fraction": summary["late_tick_fraction"],
+            "guard_holds": {
+                cause: sum(v["guard_holds"][cause] for v in summary["vehicles"]) for cause in GUARD_CAUSES
+            },
             "min_vehicle_clock_pace": min(
                 (v["vehicle_clock_pace"] for v in summary["vehicles"] if v["vehicle_clock_pace"] is not None),
                 default=None,
@@ -225,6 +236,7 @@ def main(argv: list[str] | None = None) -> int:
         "loss": args.loss,
         "delay_ms": args.delay_ms,
         "latency_compensation": not args.no_latency_compensation,
+        "guard": not args.no_guard,
         "gcs_exit_code_counts": dict(
             sorted(collections.Counter(str(r["gcs"]["exit_code"]) for r in rows).items())
         ),
@@ -234,6 +246,9 @@ def main(argv: list[str] | None = None) -> int:
         "gcs_all_reached_rate": gcs_rate,
         "difference_points": round(100.0 * (gcs_rate - in_rate), 1),
         "gcs_min_separation_m": min(r["gcs"]["min_separation_m"] for r in rows),
+        "gcs_guard_holds": {
+            cause: sum(r["gcs"]["guard_holds"][cause] for r in rows) for cause in GUARD_CAUSES
+        },
         "gcs_max_late_tick_fraction": max(r["gcs"]["late_tick_fraction"] for r in rows),
         "gcs_min_vehicle_clock_pace": min(
             (
