@@ -16,7 +16,6 @@ from uavnav.backend import AttitudeSetpoints
 
 KP_PER_S2 = 1.2
 KD_PER_S = 1.8
-BRAKE_GAIN_PER_S = 4.0  # brake_setpoint: the demand -4 v saturates the tilt bound above 0.66 m/s
 MAX_TILT_RAD = math.radians(15.0)
 ALT_GAIN_PER_S = 1.5
 MAX_CLIMB_M_S = 1.0
@@ -33,9 +32,10 @@ def hold_setpoint(
 def brake_setpoint(
     pos_ned: np.ndarray, vel_ned: np.ndarray, yaw_rad: float, hold_ned: np.ndarray
 ) -> tuple[float, float, float, float]:
-    """(roll, pitch, yaw rate, climb rate) that stop one vehicle's horizontal motion as fast as the
-    tilt bound allows, with no pull back to a point; the height held at ``hold_ned``'s."""
-    accel_ne = -BRAKE_GAIN_PER_S * vel_ned[:2]
+    """(roll, pitch, yaw rate, climb rate) that stop one vehicle's horizontal motion: the hold's
+    damping alone (at the tilt bound above 1.46 m/s), no pull back to a point; the height held at
+    ``hold_ned``'s. A harder gain overshoots into reverse through a link's delay."""
+    accel_ne = -KD_PER_S * vel_ned[:2]
     return (*tilt_for(accel_ne, yaw_rad), 0.0, climb_towards(pos_ned, hold_ned))
 
 

@@ -40,7 +40,7 @@ _LEGACY_STREAM_OF = {
     "HIGHRES_IMU": mavlink.MAV_DATA_STREAM_RAW_SENSORS,
     "SCALED_IMU": mavlink.MAV_DATA_STREAM_RAW_SENSORS,
     "RAW_IMU": mavlink.MAV_DATA_STREAM_RAW_SENSORS,
-    "GPS_RAW_INT": mavlink.MAV_DATA_STREAM_RAW_SENSORS,
+    "GPS_RAW_INT": mavlink.MAV_DATA_STREAM_EXTENDED_STATUS,  # ArduPilot's group, and the SITL's
     "SCALED_PRESSURE": mavlink.MAV_DATA_STREAM_RAW_SENSORS,
     "SYS_STATUS": mavlink.MAV_DATA_STREAM_EXTENDED_STATUS,
     "EXTENDED_SYS_STATE": mavlink.MAV_DATA_STREAM_EXTENDED_STATUS,
@@ -50,6 +50,10 @@ _LEGACY_STREAM_OF = {
     "SIM_STATE": mavlink.MAV_DATA_STREAM_EXTRA1,
     "ATTITUDE_TARGET": mavlink.MAV_DATA_STREAM_EXTRA1,
 }
+
+
+def _legacy_stream_of(message_type: str) -> int:
+    return _LEGACY_STREAM_OF.get(message_type, mavlink.MAV_DATA_STREAM_ALL)
 
 
 class ModeLike(Protocol):
@@ -545,7 +549,11 @@ class MavlinkLink(TelemetryLink):
 
     def request_streams(self, rates_hz: dict[str, float]) -> list[str]:
         """Ask for each message at its rate with SET_MESSAGE_INTERVAL; for any the vehicle does not
-        accept, fall back to REQUEST_DATA_STREAM for its legacy group. Returns the fallbacks used."""
+        accept, fall back to REQUEST_DATA_STREAM for its legacy group. Returns the fallbacks used.
+
+        A group request sets every message of the group, so it asks for the fastest rate wanted of
+        any of them: one status message without an ACK must not slow GPS_RAW_INT, its group mate,
+        to the status rate (through a lossy link that once left a vehicle on 2 Hz GPS)."""
         fallbacks: dict[int, float] = {}
         for message_type, rate in rates_hz.items():
             message_id = getattr(mavlink, f"MAVLINK_MSG_ID_{message_type}")
@@ -555,8 +563,11 @@ class MavlinkLink(TelemetryLink):
                     mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, message_id, 1e6 / rate, retries=min(self.retries, 3)
                 )
             except CommandError:
-                group = _LEGACY_STREAM_OF.get(message_type, mavlink.MAV_DATA_STREAM_ALL)
-                fallbacks[group] = max(rate, fallbacks.get(group, 0.0))
+                fallbacks[_legacy_stream_of(message_type)] = 0.0
+        for message_type, rate in rates_hz.items():
+            group = _legacy_stream_of(message_type)
+            if group in fallbacks:
+                fallbacks[group] = max(rate, fallbacks[group])
         for group, rate in fallbacks.items():
             self.send(
                 self.mav.request_data_stream_encode(

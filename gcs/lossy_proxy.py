@@ -78,7 +78,7 @@ class LossyProxy:
     ``gcs_url`` is what the GCS should connect to instead.
     """
 
-    def __init__(self, vehicle_url: str, *, loss: float, delay_s: float, seed: int) -> None:
+    def __init__(self, vehicle_url: str, *, loss: float, delay_s: float, seed: int | list[int]) -> None:
         self.loss = loss
         self.delay_s = delay_s
         self._rng = np.random.default_rng(seed)
@@ -217,18 +217,20 @@ class LossyProxy:
 
 class LossyLinks:
     """A ``url_filter`` for :func:`gcs.mission_run.fly_mission` that puts every vehicle's link
-    behind its own :class:`LossyProxy` (seeded by the vehicle's index), and a context manager that
-    closes them. With no loss and no delay the links are left alone."""
+    behind its own :class:`LossyProxy` (seeded by ``seed`` and the vehicle's index, so runs with
+    different seeds drop different frames), and a context manager that closes them. With no loss
+    and no delay the links are left alone."""
 
-    def __init__(self, *, loss: float, delay_s: float) -> None:
+    def __init__(self, *, loss: float, delay_s: float, seed: int = 0) -> None:
         self.loss = loss
         self.delay_s = delay_s
+        self.seed = seed
         self.proxies: list[LossyProxy] = []
 
     def __call__(self, index: int, url: str) -> str:
         if self.loss == 0 and self.delay_s == 0:
             return url
-        proxy = LossyProxy(url, loss=self.loss, delay_s=self.delay_s, seed=index)
+        proxy = LossyProxy(url, loss=self.loss, delay_s=self.delay_s, seed=[self.seed, index])
         self.proxies.append(proxy)
         return proxy.gcs_url
 

@@ -136,7 +136,6 @@ class GuardConfig:
     enabled: bool = True
     buffer_m: float = setting(0.3, ge=0.0)  # a predicted path keeps min_separation_m plus this
     fence_margin_m: float = setting(0.5, ge=0.0)  # a stopping point keeps this far inside the fence
-    decel_m_s2: float = setting(2.0, gt=0.0)  # the braking the prediction assumes
 
 
 @dataclasses.dataclass(frozen=True)

@@ -45,7 +45,7 @@ def main(argv: list[str] | None = None) -> int:
         vehicles=tuple(dataclasses.replace(v, connection="sitl") for v in mission.vehicles),
     )
     out = args.out or Path(tempfile.mkdtemp(prefix="gcs-bench-"))
-    with LossyLinks(loss=args.loss, delay_s=args.delay_ms / 1000 / args.speedup) as links:
+    with LossyLinks(loss=args.loss, delay_s=args.delay_ms / 1000 / args.speedup, seed=args.seed) as links:
         code, summary = fly_mission(mission, str(args.mission), out, url_filter=links, show_table=False)
     vehicles = summary["vehicles"]
     figures = {

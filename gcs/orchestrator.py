@@ -21,7 +21,14 @@ from typing import Any, Protocol
 import numpy as np
 
 from gcs.clock import MissionClock
-from gcs.guard import ATTITUDE_RESPONSE_S, MIN_HOLD_S, RELEASE_SPEED_M_S, GuardLimits, threats
+from gcs.guard import (
+    ATTITUDE_RESPONSE_S,
+    MIN_HOLD_S,
+    RELEASE_SPEED_M_S,
+    GuardLimits,
+    horizontal_accel,
+    threats,
+)
 from gcs.hold import brake_setpoint, hold_setpoint
 from gcs.mission import EndAction, MissionConfig
 from gcs.outcome import ExitCode, mission_exit_code
@@ -149,12 +156,12 @@ class Orchestrator:
         # and a trained fleet flew out of the fence around it)
         self._last_pos = self.targets.copy()
         self._end_started: set[int] = set()
+        self._guard_held = np.zeros(n, dtype=bool)  # the guard, not the policy, flew it last tick
         guard = mission.guard
         reach = np.abs(self.targets[:, :2]) + mission.reach_radius_m  # targets near the fence stay reachable
         self.guard_limits = (
             GuardLimits(
                 distance_m=mission.min_separation_m + guard.buffer_m,
-                decel_m_s2=guard.decel_m_s2,
                 fence_half_width_m=np.maximum(mission.geofence.half_width_m - guard.fence_margin_m, reach),
             )
             if guard.enabled
@@ -294,6 +301,7 @@ class Orchestrator:
         """The last-resort brake (:mod:`gcs.guard`): a flying vehicle about to lose separation or
         leave the fence is stopped and held, in place of its policy's setpoints, until it is clear."""
         flying = np.array([v.phase is Phase.FLYING for v in self.vehicles])
+        self._guard_held[:] = False
         for vehicle in self.vehicles:
             if vehicle.phase is not Phase.FLYING:
                 vehicle.guard_hold_ned = None
@@ -304,7 +312,11 @@ class Orchestrator:
         moving = np.where(lost[:, None], 0.0, vel)  # a lost vehicle's last estimate is an obstacle
         rtt = np.array([v.link.rtt_s for v in self.vehicles])
         reaction = bounded_round_trips(rtt) + self.period_s + ATTITUDE_RESPONSE_S
-        separation, fence = threats(pos, moving, euler, reaction, flying, airborne, self.guard_limits)
+        held = np.array([v.guard_hold_ned is not None for v in self.vehicles])
+        asked = np.column_stack([setpoints[:, :2], euler[:, 2]])  # the policy's roll, pitch; the yaw
+        attitude = np.where(held[:, None] & np.isfinite(asked), asked, euler)  # a held one: if let go
+        accel = horizontal_accel(attitude)
+        separation, fence = threats(pos, moving, accel, reaction, flying, airborne, self.guard_limits)
         for i, vehicle in enumerate(self.vehicles):
             if not flying[i]:
                 continue
@@ -325,8 +337,7 @@ class Orchestrator:
             else:  # stop first, then hold where it came to rest
                 vehicle.guard_hold_ned[:2] = pos[i, :2]
                 setpoints[i] = brake_setpoint(pos[i], vel[i], float(euler[i, 2]), vehicle.guard_hold_ned)
-            if self._held_actions is not None:  # what the policy sees it was last given: level
-                self._held_actions[i] = 0.0
+            self._guard_held[i] = True
 
     def _hold_point(self, vehicle: Vehicle) -> np.ndarray:
         if vehicle.phase is Phase.HOVERING:
@@ -363,7 +374,8 @@ class Orchestrator:
             return self._held_actions, np.zeros(n, dtype=bool)
         previous = None
         if self.observe_previous_action:
-            previous = np.zeros((n, 2)) if self._held_actions is None else self._held_actions
+            previous = np.zeros((n, 2)) if self._held_actions is None else self._held_actions.copy()
+            previous[self._guard_held] = 0.0  # the guard flew it last: level, as after the ascent
         obs = fleet_observations(pos, vel, rates, euler[:, 2], self.targets, self.params, previous)
         actions = np.array(self.policy.act(obs), dtype=np.float64)
         intervened = np.zeros(n, dtype=bool)

@@ -8,16 +8,17 @@ import pytest
 from gcs_fakes import flying_vehicle
 
 from gcs.clock import MissionClock
-from gcs.guard import GuardLimits, braking_paths, threats
-from gcs.hold import MAX_TILT_RAD
+from gcs.ekf import GRAVITY_M_S2
+from gcs.guard import GuardLimits, braked_distance, braking_paths, threats
+from gcs.hold import KD_PER_S, MAX_TILT_RAD, brake_setpoint
 from gcs.mission import load_mission
 from gcs.orchestrator import Orchestrator
 from gcs.vehicle import Phase
 from uavnav.contract import FleetContractParams
 
-LIMITS = GuardLimits(distance_m=0.7, decel_m_s2=2.0, fence_half_width_m=np.array([5.5, 5.5]))
+LIMITS = GuardLimits(distance_m=0.7, fence_half_width_m=np.array([5.5, 5.5]))
 ALL = np.array([True, True])
-LEVEL = np.zeros((2, 3))  # roll, pitch, yaw: no acceleration
+LEVEL = np.zeros((2, 2))  # no acceleration
 
 MISSION = """\
 origin: {lat: 47.0, lon: 8.0, alt: 400.0}
@@ -29,15 +30,28 @@ vehicles:
 """
 
 
-def test_a_braking_path_coasts_for_the_reaction_time_then_stops_at_the_braking_distance() -> None:
+def test_a_braking_path_coasts_for_the_reaction_time_then_brakes_as_the_brake_setpoint_does() -> None:
     pos = np.array([[0.0, 0.0, -1.0], [1.0, 1.0, -1.5]])
     vel = np.array([[2.0, 0.0, 0.3], [0.0, 0.0, 0.0]])
-    paths = braking_paths(pos, vel, np.zeros((2, 2)), np.array([0.3, 0.3]), decel=2.0)
-    # 2 m/s for 0.3 s, then 2^2 / (2 * 2) = 1 m of braking; the height is held
-    np.testing.assert_allclose(paths[-1, 0], [1.6, 0.0, -1.0], atol=1e-9)
-    np.testing.assert_allclose(paths[6, 0], [0.6, 0.0, -1.0], atol=1e-9)  # t = 0.3 s
+    paths = braking_paths(pos, vel, np.zeros((2, 2)), np.array([0.3, 0.3]))
+    limit = GRAVITY_M_S2 * np.tan(MAX_TILT_RAD)
+    knee = limit / KD_PER_S  # below this speed the brake's demand is within the tilt bound
+    stop = 2.0 * 0.3 + (2.0**2 - knee**2) / (2 * limit) + knee / KD_PER_S
+    np.testing.assert_allclose(paths[-1, 0], [stop, 0.0, -1.0], atol=1e-9)  # the height is held
+    np.testing.assert_allclose(paths[6, 0], [0.6, 0.0, -1.0], atol=1e-9)  # t = 0.3 s: coasted
     np.testing.assert_allclose(paths[:, 1], np.repeat(pos[1:], len(paths), axis=0))  # at rest
     assert np.all(np.diff(paths[:, 0, 0]) >= 0.0)  # never backwards
+
+
+def test_the_predicted_braking_is_what_the_brake_setpoint_flies() -> None:
+    """Integrate a point mass under brake_setpoint's tilt (a = g tan(tilt)) and compare."""
+    pos, vel, dt = np.zeros(3), np.array([2.5, 0.0, 0.0]), 0.001
+    for _ in range(int(4.0 / dt)):
+        _, pitch, _, _ = brake_setpoint(pos, vel, 0.0, np.array([0.0, 0.0, -1.0]))
+        vel[0] -= GRAVITY_M_S2 * np.tan(pitch) * dt  # nose up (pitch > 0) slows a vehicle flying north
+        pos[0] += vel[0] * dt
+    predicted = braked_distance(np.array([2.5]), np.array([4.0]))[0]
+    assert pos[0] == pytest.approx(predicted, abs=0.01)
 
 
 def head_on(gap_m: float, speed: float) -> tuple[np.ndarray, np.ndarray]:
@@ -47,7 +61,7 @@ def head_on(gap_m: float, speed: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 def test_a_pair_closing_too_fast_to_stop_apart_is_a_threat_to_both() -> None:
-    pos, vel = head_on(3.0, 2.0)  # each stops 1.6 m on: the paths meet
+    pos, vel = head_on(3.0, 2.0)  # each stops 1.77 m on: the paths meet
     separation, fence = threats(pos, vel, LEVEL, np.array([0.3, 0.3]), ALL, ALL, LIMITS)
     assert separation.tolist() == [True, True] and not fence.any()
 
@@ -55,7 +69,7 @@ def test_a_pair_closing_too_fast_to_stop_apart_is_a_threat_to_both() -> None:
 @pytest.mark.parametrize(
     ("gap_m", "speed"),
     [
-        (5.0, 2.0),  # braking from here they stop 1.8 m apart
+        (5.0, 2.0),  # braking from here they stop 1.46 m apart
         (3.0, -2.0),  # the same pair parting
         (0.6, -0.2),  # already closer than the guard's distance, but parting: left alone
         (0.6, 0.0),  # at rest
@@ -77,7 +91,7 @@ def test_side_by_side_at_speed_is_no_threat_but_drifting_together_is() -> None:
 
 def test_only_guarded_vehicles_are_flagged_and_grounded_ones_are_no_obstacle() -> None:
     pos, vel = head_on(2.0, 2.0)
-    vel[1] = 0.0  # a hovering vehicle, not the guard's to hold; the other stops 0.4 m short of it
+    vel[1] = 0.0  # a hovering vehicle, not the guard's to hold; the other stops 0.23 m short of it
     guarded = np.array([True, False])
     separation, _ = threats(pos, vel, LEVEL, np.array([0.3, 0.3]), guarded, ALL, LIMITS)
     assert separation.tolist() == [True, False]
@@ -94,7 +108,7 @@ def test_a_stopping_point_beyond_the_fence_margin_is_a_threat_only_while_heading
     pos = np.array([[north_m, 0.0, -1.0], [-4.0, -4.0, -1.0]])
     vel = np.array([[vel_n, 0.0, 0.0], [0.0, 0.0, 0.0]])
     _, fence = threats(pos, vel, LEVEL, np.array([0.3, 0.3]), ALL, ALL, LIMITS)
-    assert fence.tolist() == [threat, False]  # 4 + 0.6 + 1 = 5.6 m > 5.5 m
+    assert fence.tolist() == [threat, False]  # 4 + 1.77 m > 5.5 m
 
 
 class ForwardPolicy:
@@ -136,7 +150,7 @@ def test_a_tick_holds_a_closing_pair_in_place_of_the_policy_and_counts_it(tmp_pa
     np.testing.assert_allclose(
         sent, [[0.0, MAX_TILT_RAD, 0.0, 0.0], [0.0, -MAX_TILT_RAD, 0.0, 0.0]], atol=1e-9
     )
-    np.testing.assert_array_equal(orchestrator._held_actions, 0.0)  # what the policy will see it was given
+    np.testing.assert_array_equal(orchestrator._guard_held, [True, True])  # the policy will see level
     orchestrator._tick(0.2)  # still closing: held, and not counted again
     assert [v.guard_holds["separation"] for v in vehicles] == [1, 1]
     assert all(v.guard_hold_ned is not None for v in vehicles)
@@ -154,6 +168,33 @@ def test_a_held_vehicle_flies_its_policy_again_once_stopped_and_held_long_enough
     vehicles[0].phase, vehicles[0].reached = Phase.HOVERING, True
     orchestrator._tick(0.8)
     assert vehicles[0].guard_hold_ned is None
+
+
+class FirstOneForward:
+    """Vehicle 0 full pitch forward, the others level."""
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        actions = np.zeros((obs.shape[0], 2))
+        actions[0, 0] = 1.0
+        return actions
+
+
+@pytest.mark.parametrize(("yaw_rad", "released"), [(0.0, False), (np.pi, True)])
+def test_a_pair_at_rest_is_let_go_only_if_the_policy_would_not_fly_it_together(
+    tmp_path: Path, yaw_rad: float, released: bool
+) -> None:
+    """0.6 m apart at rest, both held for 1 s: vehicle 0 faces its partner (yaw 0) or away (pi)."""
+    orchestrator, vehicles = two_closing(tmp_path)
+    orchestrator.policy = FirstOneForward()
+    for vehicle, north in zip(vehicles, (0.0, 0.6), strict=True):
+        estimate = vehicle.estimator.estimate()
+        estimate.pos_ned[:] = (north, 0.0, -1.0)
+        estimate.vel_ned[:] = 0.0
+        estimate.euler_rad[2] = yaw_rad
+        vehicle.guard_hold_ned, vehicle.guard_started_s = estimate.pos_ned.copy(), 0.0
+    orchestrator._tick(1.0)
+    assert [v.guard_hold_ned is None for v in vehicles] == [released, released]
+    assert [v.guard_holds["separation"] for v in vehicles] == [0, 0]  # held from before, not new
 
 
 def test_the_guard_can_be_turned_off(tmp_path: Path) -> None:

@@ -37,6 +37,7 @@ class FakeVehicle:
         drop_first: int = 0,
         result: int = mavlink.MAV_RESULT_ACCEPTED,
         interval_result: int = mavlink.MAV_RESULT_ACCEPTED,
+        unsupported_intervals: tuple[int, ...] = (),
         timesync: TimesyncAnswer | None = None,
     ) -> None:
         self.conn = mavutil.mavlink_connection(
@@ -45,8 +46,10 @@ class FakeVehicle:
         self.drop_first = drop_first
         self.result = result
         self.interval_result = interval_result
+        self.unsupported_intervals = unsupported_intervals  # message ids refused whatever interval_result
         self.commands: list[tuple[int, int]] = []  # (command, confirmation)
         self.data_streams: list[int] = []
+        self.data_stream_rates: dict[int, int] = {}
         self.heartbeats_from_gcs = 0
         self.timesync = timesync
         self.timesync_requests = 0
@@ -80,6 +83,7 @@ class FakeVehicle:
                 self.heartbeats_from_gcs += 1
             elif kind == "REQUEST_DATA_STREAM":
                 self.data_streams.append(msg.req_stream_id)
+                self.data_stream_rates[msg.req_stream_id] = msg.req_message_rate
             elif kind == "COMMAND_LONG":
                 self.commands.append((msg.command, msg.confirmation))
                 if msg.command == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
@@ -88,6 +92,8 @@ class FakeVehicle:
                     continue
                 is_interval = msg.command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL
                 result = self.interval_result if is_interval else self.result
+                if is_interval and int(msg.param1) in self.unsupported_intervals:
+                    result = mavlink.MAV_RESULT_UNSUPPORTED
                 self.conn.mav.command_ack_send(msg.command, result)
 
     def _send_due_replies(self) -> None:
@@ -186,13 +192,33 @@ def test_unsupported_message_interval_falls_back_to_request_data_stream(port: in
     try:
         link.wait_heartbeat(3.0)
         used = link.request_streams({"ATTITUDE": 20.0, "GPS_RAW_INT": 5.0})
-        assert used == ["MAV_DATA_STREAM_EXTRA1", "MAV_DATA_STREAM_RAW_SENSORS"]
+        assert used == ["MAV_DATA_STREAM_EXTRA1", "MAV_DATA_STREAM_EXTENDED_STATUS"]  # ArduPilot's groups
         deadline = time.monotonic() + 2.0
         while len(vehicle.data_streams) < 2 and time.monotonic() < deadline:
             time.sleep(0.02)
         assert sorted(vehicle.data_streams) == sorted(
-            [mavlink.MAV_DATA_STREAM_EXTRA1, mavlink.MAV_DATA_STREAM_RAW_SENSORS]
+            [mavlink.MAV_DATA_STREAM_EXTRA1, mavlink.MAV_DATA_STREAM_EXTENDED_STATUS]
         )
+    finally:
+        link.close()
+        vehicle.close()
+
+
+def test_a_group_fallback_asks_for_its_fastest_member_so_no_message_is_slowed(
+    port: int, tmp_path: Path
+) -> None:
+    """Only EXTENDED_SYS_STATE's interval is refused; its group also holds GPS_RAW_INT (set to 10 Hz
+    on its own), so the group is asked for at 10 Hz, not at the status message's 2 Hz."""
+    vehicle = FakeVehicle(port, unsupported_intervals=(mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,))
+    link = open_link(port, tmp_path)
+    try:
+        link.wait_heartbeat(3.0)
+        used = link.request_streams({"GPS_RAW_INT": 10.0, "SYS_STATUS": 2.0, "EXTENDED_SYS_STATE": 2.0})
+        assert used == ["MAV_DATA_STREAM_EXTENDED_STATUS"]
+        deadline = time.monotonic() + 2.0
+        while not vehicle.data_stream_rates and time.monotonic() < deadline:
+            time.sleep(0.02)
+        assert vehicle.data_stream_rates == {mavlink.MAV_DATA_STREAM_EXTENDED_STATUS: 10}
     finally:
         link.close()
         vehicle.close()

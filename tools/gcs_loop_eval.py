@@ -197,7 +197,7 @@ def main(argv: list[str] | None = None) -> int:
             )
         )
         mission = load_mission(path)
-        with LossyLinks(loss=args.loss, delay_s=args.delay_ms / 1000 / args.speedup) as links:
+        with LossyLinks(loss=args.loss, delay_s=args.delay_ms / 1000 / args.speedup, seed=seed) as links:
             code, summary = fly_mission(
                 mission,
                 str(path),
