@@ -3,12 +3,11 @@ dies mid-mission, and every link through a lossy, delayed proxy. Each run is a r
 fleet, real sockets, the EKF, the mission's policy and the run directory it leaves.
 
 The shipped missions fly the trained latency models, and so do the tests of three-uav on both
-personalities as shipped, of a vehicle killed or never connected, and of Ctrl-C. The tests of link
-machinery (lossy links, MAVSDK, signing, OFFBOARD retry) and of five-uav fly the scripted
-controller: through 20 % loss and 100 ms delay the current N = 3 model completed 24 of 29 bench
-runs of three-uav at real time (vehicles out of the fence, pairs as close as 0.057 m), and the
-first N = 5 model once came 0.336 m close on five-uav in CI. docs/results-fleet.md measures these
-policy figures instead."""
+personalities, clean and through 20 % loss and 100 ms delay, of a vehicle killed or never
+connected, and of Ctrl-C. With the GCS's guard (gcs.guard) the N = 3 model completed 32 of 32
+lossy bench runs of three-uav at real time, against 24 of 29 before it (docs/results-fleet.md).
+The tests of link machinery (MAVSDK, signing, OFFBOARD retry) and of five-uav fly the scripted
+controller: the first N = 5 model once came 0.336 m close on five-uav in CI."""
 
 import dataclasses
 import json
@@ -109,9 +108,9 @@ def test_five_uav_mission_completes(tmp_path: Path) -> None:
 def test_lossy_delayed_links_still_complete_without_separation_violation(
     personality: Personality, tmp_path: Path
 ) -> None:
-    """20 % of frames dropped each way and 100 ms (vehicle time) added on every link; for PX4 the
-    GCS closes the altitude loop itself, through that delay."""
-    mission = scripted(on_free_ports(load_mission(THREE), personality, LOSSY_SPEEDUP))
+    """20 % of frames dropped each way and 100 ms (vehicle time) added on every link, the trained
+    policy flying; for PX4 the GCS closes the altitude loop itself, through that delay."""
+    mission = on_free_ports(load_mission(THREE), personality, LOSSY_SPEEDUP)
     with LossyLinks(loss=0.2, delay_s=0.1 / LOSSY_SPEEDUP) as links:
         code, summary = fly_mission(mission, str(THREE), tmp_path, url_filter=links, show_table=False)
     proxies = links.proxies
@@ -119,6 +118,7 @@ def test_lossy_delayed_links_still_complete_without_separation_violation(
     assert all(p.dropped > 100 for p in proxies)
     assert not summary["separation_violation"]
     assert code is ExitCode.SUCCESS, summary
+    assert_mission_met_its_targets(summary, mission)
     assert all(0.7 < v["link_quality"] < 0.9 for v in summary["vehicles"])
 
 
