@@ -1,5 +1,5 @@
-"""The live fleet table: phase, distance to target, nearest neighbour, link quality and round-trip
-time per vehicle."""
+"""The live fleet table: phase (with "(guard)" while gcs.guard holds a vehicle), distance to
+target, nearest neighbour, link quality and round-trip time per vehicle."""
 
 import sys
 from typing import TextIO
@@ -25,9 +25,9 @@ def fleet_table(orchestrator: Orchestrator) -> str:
         link = f"{quality:5.0%}" if np.isfinite(quality) else "  n/a"
         rtt_s = vehicle.link.rtt_s
         rtt = "   n/a" if not np.isfinite(rtt_s) else f"{rtt_s * 1000:6.{1 if rtt_s < 0.01 else 0}f}"
+        phase = vehicle.phase.value + (" (guard)" if vehicle.guard_hold_ned is not None else "")
         lines.append(
-            f"{vehicle.name:<10} {vehicle.phase.value:<16} {distance:11.2f} {nearest:10.2f} "
-            f"{-pos[i, 2]:6.2f} {link} {rtt}"
+            f"{vehicle.name:<10} {phase:<16} {distance:11.2f} {nearest:10.2f} {-pos[i, 2]:6.2f} {link} {rtt}"
         )
     return "\n".join(lines)
 

@@ -9,8 +9,8 @@ that vehicle when
 
 - that path would bring it closer than ``distance_m`` to another airborne vehicle doing the same
   (the pair closing; a pair already too close but parting is left alone), or
-- its stopping point would lie outside the geofence less a margin (never inside the vehicle's own
-  target), further out than it is now.
+- its stopping point would lie outside the geofence less a margin (a box that always keeps the
+  vehicle's own target and its reach radius inside), further out than the vehicle is now.
 
 MAVLink names these responses MAV_COLLISION_ACTION_HOVER and FENCE_ACTION_HOLD; here the ground
 station takes them, because the vehicles only ever see attitude setpoints. A stopped vehicle

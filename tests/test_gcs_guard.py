@@ -1,6 +1,7 @@
 """The GCS's last-resort brake (gcs.guard): the braking paths it predicts, which pairs and fence
 approaches it calls threats, and one control tick that holds a vehicle in place of its policy."""
 
+import types
 from pathlib import Path
 
 import numpy as np
@@ -8,6 +9,7 @@ import pytest
 from gcs_fakes import flying_vehicle
 
 from gcs.clock import MissionClock
+from gcs.display import fleet_table
 from gcs.ekf import GRAVITY_M_S2
 from gcs.guard import GuardLimits, braked_distance, braking_paths, threats
 from gcs.hold import KD_PER_S, MAX_TILT_RAD, brake_setpoint
@@ -154,6 +156,17 @@ def test_a_tick_holds_a_closing_pair_in_place_of_the_policy_and_counts_it(tmp_pa
     orchestrator._tick(0.2)  # still closing: held, and not counted again
     assert [v.guard_holds["separation"] for v in vehicles] == [1, 1]
     assert all(v.guard_hold_ned is not None for v in vehicles)
+
+
+def test_the_fleet_table_shows_which_vehicles_the_guard_holds(tmp_path: Path) -> None:
+    orchestrator, vehicles = two_closing(tmp_path)
+    for vehicle in vehicles:
+        vehicle.target_ned = np.array([4.0, 3.0, -1.0])
+        vehicle.last_estimate = vehicle.estimator.estimate()
+        vehicle.link.counters = types.SimpleNamespace(quality=1.0)
+    vehicles[0].guard_hold_ned = np.zeros(3)
+    rows = fleet_table(orchestrator).splitlines()[2:]
+    assert "flying (guard)" in rows[0] and "(guard)" not in rows[1]
 
 
 def test_a_held_vehicle_flies_its_policy_again_once_stopped_and_held_long_enough(tmp_path: Path) -> None:

@@ -237,6 +237,7 @@ def shown_vehicle(index: int, rtt_s: float) -> types.SimpleNamespace:
         conventions=None,
         stream_fallbacks=[],
         guard_holds=dict.fromkeys(GUARD_CAUSES, 0),
+        guard_hold_ned=None,
     )
 
 

@@ -17,9 +17,11 @@ GRID = np.stack(np.meshgrid(np.linspace(-1, 1, 201), np.linspace(-1, 1, 201)), a
 
 
 def brute_force(action: np.ndarray, normals: np.ndarray, bounds: np.ndarray) -> float | None:
-    """The smallest squared change to a feasible point of a fine grid over the box (None: none feasible)."""
+    """The smallest squared change to a feasible point of a fine grid over the box (None: none
+    feasible), feasible within the solver's own tolerance: a problem infeasible by 1e-7 (hypothesis
+    found one) is feasible to the solver and must be to the oracle too."""
     slack = GRID @ normals.T - bounds
-    feasible = np.all(slack <= 1e-9, axis=1)
+    feasible = np.all(slack <= FEASIBILITY_TOLERANCE, axis=1)
     if not feasible.any():
         return None
     return float(np.min(np.sum((GRID[feasible] - action) ** 2, axis=1)))
