@@ -9,7 +9,8 @@ and disarm or switch to the autopilot's hold mode.
 The control loop never blocks on a vehicle. A vehicle that loses its link or fails is left behind;
 the others carry on and see its last estimate as an obstacle, both in their observations and in the
 safety layer's separation constraints. The separation monitor and the geofence check run every tick;
-a vehicle outside the fence is landed.
+a vehicle outside the fence is landed. Below the policy, the guard (:mod:`gcs.guard`) stops and holds
+a flying vehicle whose braking path would lose separation or leave the fence.
 """
 
 import dataclasses
