@@ -27,7 +27,7 @@ import dataclasses
 import numpy as np
 
 from gcs.ekf import GRAVITY_M_S2
-from gcs.hold import KD_PER_S, MAX_TILT_RAD
+from gcs.hold import KD_PER_S, MAX_TILT_ACCEL_M_S2
 
 ATTITUDE_RESPONSE_S = 0.2  # setpoint to tilt: the fdm autopilot's 10-degree pitch rises in 0.12 s
 SAMPLE_S = 0.05
@@ -52,7 +52,7 @@ def horizontal_accel(euler_rad: np.ndarray) -> np.ndarray:
         [np.cos(yaw) * forward - np.sin(yaw) * right, np.sin(yaw) * forward + np.cos(yaw) * right], axis=1
     )
     norm = np.linalg.norm(accel, axis=1, keepdims=True)
-    limit = GRAVITY_M_S2 * np.tan(MAX_TILT_RAD)
+    limit = MAX_TILT_ACCEL_M_S2
     return np.where(norm > limit, accel * limit / np.maximum(norm, 1e-12), accel)
 
 
@@ -60,7 +60,7 @@ def braked_distance(speed: np.ndarray, braking_s: np.ndarray) -> np.ndarray:
     """How far a vehicle that starts to brake at ``speed`` has gone ``braking_s`` later under
     :func:`gcs.hold.brake_setpoint`: the tilt bound's deceleration while its demand saturates, then
     an exponential approach to rest at the hold's damping rate (``braking_s`` = inf: the stop)."""
-    limit = GRAVITY_M_S2 * np.tan(MAX_TILT_RAD)
+    limit = MAX_TILT_ACCEL_M_S2
     saturated_below = limit / KD_PER_S  # the speed below which the demand KD v is within the bound
     hard_s = np.maximum(0.0, speed - saturated_below) / limit
     hard = np.minimum(braking_s, hard_s)
@@ -80,8 +80,7 @@ def braking_paths(
     accel = np.asarray(accel_ne, dtype=np.float64)
     late = vel + accel * reaction_s[:, None]  # the velocity when the brake starts to act
     speed = np.linalg.norm(late, axis=1)
-    limit = GRAVITY_M_S2 * np.tan(MAX_TILT_RAD)
-    horizon = float(np.max(reaction_s + speed / limit)) + 3.0 / KD_PER_S
+    horizon = float(np.max(reaction_s + speed / MAX_TILT_ACCEL_M_S2)) + 3.0 / KD_PER_S
     t = np.append(np.arange(0.0, horizon, SAMPLE_S), np.inf)[:, None]  # (T, 1)
     coasting = np.minimum(t, reaction_s[None, :])[..., None]  # (T, N, 1)
     braked = braked_distance(speed[None, :], np.maximum(0.0, t - reaction_s[None, :]))  # (T, N)

@@ -17,6 +17,7 @@ from uavnav.backend import AttitudeSetpoints
 KP_PER_S2 = 1.2
 KD_PER_S = 1.8
 MAX_TILT_RAD = math.radians(15.0)
+MAX_TILT_ACCEL_M_S2 = GRAVITY_M_S2 * math.tan(MAX_TILT_RAD)  # the horizontal acceleration at the bound
 ALT_GAIN_PER_S = 1.5
 MAX_CLIMB_M_S = 1.0
 
@@ -41,10 +42,9 @@ def brake_setpoint(
 
 def tilt_for(accel_ne: np.ndarray, yaw_rad: float) -> tuple[float, float]:
     """(roll, pitch) for a horizontal acceleration demand (north, east), limited to the tilt bound."""
-    limit = GRAVITY_M_S2 * math.tan(MAX_TILT_RAD)
     norm = float(np.linalg.norm(accel_ne))
-    if norm > limit:
-        accel_ne = accel_ne * (limit / norm)
+    if norm > MAX_TILT_ACCEL_M_S2:
+        accel_ne = accel_ne * (MAX_TILT_ACCEL_M_S2 / norm)
     cos_yaw, sin_yaw = math.cos(yaw_rad), math.sin(yaw_rad)
     forward = cos_yaw * accel_ne[0] + sin_yaw * accel_ne[1]
     right = -sin_yaw * accel_ne[0] + cos_yaw * accel_ne[1]

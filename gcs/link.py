@@ -554,7 +554,7 @@ class MavlinkLink(TelemetryLink):
         A group request sets every message of the group, so it asks for the fastest rate wanted of
         any of them: one status message without an ACK must not slow GPS_RAW_INT, its group mate,
         to the status rate (through a lossy link that once left a vehicle on 2 Hz GPS)."""
-        fallbacks: dict[int, float] = {}
+        refused: dict[int, None] = {}  # the groups to fall back to, in the order they were needed
         for message_type, rate in rates_hz.items():
             message_id = getattr(mavlink, f"MAVLINK_MSG_ID_{message_type}")
             try:
@@ -563,11 +563,11 @@ class MavlinkLink(TelemetryLink):
                     mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, message_id, 1e6 / rate, retries=min(self.retries, 3)
                 )
             except CommandError:
-                fallbacks[_legacy_stream_of(message_type)] = 0.0
-        for message_type, rate in rates_hz.items():
-            group = _legacy_stream_of(message_type)
-            if group in fallbacks:
-                fallbacks[group] = max(rate, fallbacks[group])
+                refused[_legacy_stream_of(message_type)] = None
+        fallbacks = {
+            group: max(rate for kind, rate in rates_hz.items() if _legacy_stream_of(kind) == group)
+            for group in refused
+        }
         for group, rate in fallbacks.items():
             self.send(
                 self.mav.request_data_stream_encode(

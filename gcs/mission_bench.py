@@ -14,7 +14,6 @@ import sys
 import tempfile
 from pathlib import Path
 
-from gcs.guard import GUARD_CAUSES
 from gcs.lossy_proxy import LossyLinks
 from gcs.mission import Personality, SitlConfig, load_mission, local_sitl_endpoint
 from gcs.mission_run import fly_mission
@@ -65,7 +64,7 @@ def main(argv: list[str] | None = None) -> int:
         "late_tick_fraction": summary["late_tick_fraction"],
         "control_ticks": summary["control_ticks"],
         "max_time_to_target_s": max((v["time_to_target_s"] or 0.0) for v in vehicles),
-        "guard_holds": {cause: sum(v["guard_holds"][cause] for v in vehicles) for cause in GUARD_CAUSES},
+        "guard_holds": summary["guard_holds"],
         "run_directory": str(out),
     }
     if args.json:

@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from gcs.guard import GUARD_CAUSES
 from gcs.orchestrator import FlightTick, MissionResult
 from gcs.vehicle import Vehicle
 from uavnav.atomic import write_text_atomically
@@ -111,6 +112,7 @@ def write_summary(path: Path, vehicles: list[Vehicle], result: MissionResult, ex
         "late_ticks": result.late_ticks,
         "late_tick_fraction": round(result.late_ticks / max(result.ticks, 1), 5),
         "safety_interventions": result.interventions,
+        "guard_holds": {cause: sum(v.guard_holds[cause] for v in vehicles) for cause in GUARD_CAUSES},
         "non_finite_actions": result.non_finite_actions,
         "mission_duration_s": round(result.duration_s, 2),
         **extra,

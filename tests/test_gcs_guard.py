@@ -12,7 +12,7 @@ from gcs.clock import MissionClock
 from gcs.display import fleet_table
 from gcs.ekf import GRAVITY_M_S2
 from gcs.guard import GuardLimits, braked_distance, braking_paths, threats
-from gcs.hold import KD_PER_S, MAX_TILT_RAD, brake_setpoint
+from gcs.hold import KD_PER_S, MAX_TILT_ACCEL_M_S2, MAX_TILT_RAD, brake_setpoint
 from gcs.mission import load_mission
 from gcs.orchestrator import Orchestrator
 from gcs.vehicle import Phase
@@ -36,7 +36,7 @@ def test_a_braking_path_coasts_for_the_reaction_time_then_brakes_as_the_brake_se
     pos = np.array([[0.0, 0.0, -1.0], [1.0, 1.0, -1.5]])
     vel = np.array([[2.0, 0.0, 0.3], [0.0, 0.0, 0.0]])
     paths = braking_paths(pos, vel, np.zeros((2, 2)), np.array([0.3, 0.3]))
-    limit = GRAVITY_M_S2 * np.tan(MAX_TILT_RAD)
+    limit = MAX_TILT_ACCEL_M_S2
     knee = limit / KD_PER_S  # below this speed the brake's demand is within the tilt bound
     stop = 2.0 * 0.3 + (2.0**2 - knee**2) / (2 * limit) + knee / KD_PER_S
     np.testing.assert_allclose(paths[-1, 0], [stop, 0.0, -1.0], atol=1e-9)  # the height is held

@@ -212,9 +212,7 @@ def main(argv: list[str] | None = None) -> int:
             "exit_code": int(code),
             "min_separation_m": summary["min_separation_m"],
             "late_tick_fraction": summary["late_tick_fraction"],
-            "guard_holds": {
-                cause: sum(v["guard_holds"][cause] for v in summary["vehicles"]) for cause in GUARD_CAUSES
-            },
+            "guard_holds": summary["guard_holds"],
             "min_vehicle_clock_pace": min(
                 (v["vehicle_clock_pace"] for v in summary["vehicles"] if v["vehicle_clock_pace"] is not None),
                 default=None,
